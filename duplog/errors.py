@@ -1,0 +1,99 @@
+"""The project's own exception types.
+
+Every error a user can cause is a :class:`DuplogError`.  The console tools turn
+one into a single line on standard error and exit with :attr:`exit_code`
+(2 for bad usage or bad input), never a traceback.  Messages name the problem
+and, where there is one, the way out.
+"""
+
+
+class DuplogError(Exception):
+    """Base of every DupLog error; ``exit_code`` is the tool's exit status."""
+
+    exit_code = 2
+
+
+class UsageError(DuplogError):
+    """The command line does not make sense."""
+
+
+class ValidationError(DuplogError, ValueError):
+    """A value (a settings field, a name, an array shape) is out of range."""
+
+
+# --- the register -----------------------------------------------------------
+
+class RegisterError(DuplogError):
+    """Something about the register or one of its structures."""
+
+
+class NoRegisterError(RegisterError):
+    """No register daemon is running under that name."""
+
+
+class UnknownStructureError(RegisterError):
+    """The register holds no structure of that name."""
+
+
+class WrongTypeError(RegisterError):
+    """The structure exists but is of another type than the tool needs."""
+
+
+class StructureExistsError(RegisterError):
+    """A structure of that name exists already."""
+
+
+class TornWriteError(RegisterError):
+    """The structure's last writer died in the middle of a write."""
+
+
+class LockTimeoutError(RegisterError):
+    """A lock could not be had in time."""
+
+
+# --- files and devices ------------------------------------------------------
+
+class FileFormatError(DuplogError):
+    """A file (point cloud, settings, recording) is not what it claims to be."""
+
+
+class RecordingError(FileFormatError):
+    """A fakenect recording is missing, incomplete or corrupt."""
+
+
+class DeviceError(DuplogError):
+    """The Kinect (or its library) cannot be used."""
+
+
+class NoKinectError(DeviceError):
+    """No Kinect v1 is connected."""
+
+
+class DevicePermissionError(DeviceError):
+    """A Kinect is connected, but this user may not open it."""
+
+
+# --- vision -----------------------------------------------------------------
+
+class VisionError(DuplogError):
+    """Steps I and II cannot go on with this data."""
+
+
+class CalibrationError(VisionError):
+    """Calibration found no table plane or no reference brick."""
+
+
+# --- logic ------------------------------------------------------------------
+
+class RepresentationError(DuplogError):
+    """A bin, block or assembly representation is malformed."""
+
+
+class KnowledgeBaseError(DuplogError):
+    """A knowledge base cannot be loaded or answered."""
+
+
+# --- viewer -----------------------------------------------------------------
+
+class ViewerError(DuplogError):
+    """A viewer cannot show what it was asked to show."""

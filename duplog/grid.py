@@ -1,0 +1,58 @@
+"""Grid G and the Duplo domain's geometry (thesis 3.2, 3.3; DESIGN.md 3).
+
+A bin is one eighth of a 2x2 Duplo brick without studs.  Model coordinates are
+in mm: the origin is the centre of the bottom of the grid surface, x and z are
+horizontal, y is up.  Bin (bx, bz, by) spans
+``[bx*DX, (bx+1)*DX) x [by*DY, (by+1)*DY) x [bz*DZ, (bz+1)*DZ)``.
+
+Capture orientations (thesis table 4.1): the assembly is turned on the grid
+surface by alpha between captures; ``view_rotation(alpha)`` is the thesis's
+C_i, which brings an aligned percept of view i into model coordinates.
+"""
+
+import math
+
+# Bin size, mm (thesis 3.2).
+DX = 15.85
+DY = 9.6
+DZ = 15.85
+
+# The studs of a brick rise this far above its top face, mm.
+STUD_HEIGHT = 4.4
+
+# CR1: -N <= bx < N and -N <= bz < N.
+N = 5
+
+# Qualitative colours (SR2), in the thesis's order.
+COLOURS = ("r", "g", "b", "y")
+COLOUR_NAMES = {"r": "red", "g": "green", "b": "blue", "y": "yellow"}
+
+# Block kinds: footprint in bins (x, z); every block is 2 bins (one layer) high.
+BLOCK_SIZES = {"d22": (2, 2), "d42": (4, 2), "d24": (2, 4)}
+BINS_PER_LAYER = 2
+
+# Capture orientations: cloud name -> turn of the assembly, degrees.
+VIEWS = ("f", "l", "b", "r")
+VIEW_ANGLES = {"f": 0.0, "l": 90.0, "b": 180.0, "r": 270.0}
+VIEW_NAMES = {"f": "front", "l": "left", "b": "back", "r": "right"}
+
+
+def view_rotation(alpha_deg):
+    """C_i of thesis 4.1.2: rotation about y by alpha, as a 3x3 nested tuple.
+
+    Applied to column vectors (x, y, z): x' = x cos a + z sin a,
+    z' = -x sin a + z cos a.
+    """
+    a = math.radians(alpha_deg)
+    c, s = math.cos(a), math.sin(a)
+    return ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
+
+
+def bin_of(x_mm, y_mm, z_mm):
+    """The bin (bx, bz, by) holding a point in model coordinates (mm)."""
+    return (math.floor(x_mm / DX), math.floor(z_mm / DZ), math.floor(y_mm / DY))
+
+
+def in_bounds(bx, bz, n=N):
+    """CR1 for one bin."""
+    return -n <= bx < n and -n <= bz < n
