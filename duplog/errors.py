@@ -89,6 +89,10 @@ class RepresentationError(DuplogError):
     """A bin, block or assembly representation is malformed."""
 
 
+class AssemblyError(RepresentationError):
+    """An assembly breaks the set or construction restrictions (SR1-SR4, CR1-CR9)."""
+
+
 class KnowledgeBaseError(DuplogError):
     """A knowledge base cannot be loaded or answered."""
 
