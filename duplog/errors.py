@@ -83,6 +83,18 @@ class CalibrationError(VisionError):
     """Calibration found no table plane or no reference brick."""
 
 
+class EmptyCloudError(VisionError):
+    """A point cloud holds no (finite) points."""
+
+
+class NotInGridError(VisionError):
+    """No point falls inside grid G: the camera is not calibrated."""
+
+
+class MissingViewError(VisionError):
+    """A view that integration needs is empty or absent."""
+
+
 # --- logic ------------------------------------------------------------------
 
 class RepresentationError(DuplogError):
