@@ -24,31 +24,33 @@ import random
 
 from .assembly import BLOCK_SET, KINDS_OF_BRICK, block_set_items, check_assembly
 from .errors import ValidationError
-from .grid import BINS_PER_LAYER, BLOCK_SIZES, N
+from .grid import BLOCK_SIZES, N
 from .representation import Block
 
 
-def _candidates(kind, colour, placed, occupied, n):
-    """(ground, stacked) lists of Blocks of this kind that may be placed now."""
+def _candidates(kind, colour, foot_at, n):
+    """(ground, stacked) lists of Blocks of this kind that may be placed now.
+
+    ``foot_at`` maps a layer to the set of (x, z) cells its blocks cover (a
+    block fills both bin rows of its layer, so layers do not mix).
+    """
     w, d = BLOCK_SIZES[kind]
-    top = max((b.y for b in placed), default=-1) + 1
-    foot_at = {}
-    for b in placed:
-        foot_at.setdefault(b.y, set()).update(b.footprint())
+    top = max(foot_at, default=-1) + 1
+    empty = set()
     ground, stacked = [], []
     for y in range(0, top + 1):
-        near = foot_at.get(y - 1, set()) | foot_at.get(y + 1, set())
+        near = foot_at.get(y - 1, empty) | foot_at.get(y + 1, empty)
         if y > 0 and not near:
             continue
-        rows = range(y * BINS_PER_LAYER, (y + 1) * BINS_PER_LAYER)
+        taken = foot_at.get(y, empty)
         for x in range(-n, n - w + 1):
             for z in range(-n, n - d + 1):
                 cells = [(x + i, z + k) for i in range(w) for k in range(d)]
-                if any((cx, cz, cy) in occupied for cx, cz in cells for cy in rows):
+                if not taken.isdisjoint(cells):
                     continue
                 if y == 0:
                     ground.append(Block(kind, x, z, y, colour))
-                elif any(c in near for c in cells):
+                elif not near.isdisjoint(cells):
                     stacked.append(Block(kind, x, z, y, colour))
     return ground, stacked
 
@@ -68,11 +70,11 @@ def generate(k, seed=None, stack=0.6, n=N, block_set=None, rng=None):
     rng = rng or random.Random(seed)
     for _attempt in range(100):
         bricks = rng.sample(items, k)
-        placed, occupied = [], set()
+        placed, foot_at = [], {}
         for brick, colour in bricks:
             options = []
             for kind in KINDS_OF_BRICK[brick]:
-                g, s = _candidates(kind, colour, placed, occupied, n)
+                g, s = _candidates(kind, colour, foot_at, n)
                 options.append((g, s))
             ground = [b for g, _ in options for b in g]
             stacked = [b for _, s in options for b in s]
@@ -84,7 +86,7 @@ def generate(k, seed=None, stack=0.6, n=N, block_set=None, rng=None):
             kind = rng.choice(kinds)
             b = rng.choice([c for c in pool if c.kind == kind])
             placed.append(b)
-            occupied.update(b.bins())
+            foot_at.setdefault(b.y, set()).update(b.footprint())
         else:
             return check_assembly(placed, n=n, block_set=block_set)
     raise ValidationError(f"could not place {k} blocks in a grid of n = {n}")
