@@ -1,0 +1,247 @@
+"""Step II: octree segmentation of the combined cloud into bins of grid G (thesis 4.2).
+
+The combined cloud p1 is in *octree coordinates* (see :mod:`duplog.integration`):
+model coordinates in mm with y multiplied by ``Y_SCALE = DX / DY``, so that a
+bin of the default octree settings is a cube of 15.85 mm.  A bin of settings
+``o`` spans ``o.dx`` x ``o.dy * Y_SCALE`` x ``o.dz`` octree units; bin
+(bx, bz, by) holds the points with ``floor(x / dx) = bx``, ``floor(z / dz) = bz``
+and ``floor(y / (dy * Y_SCALE)) = by``.
+
+A bin counts when it lies within CR1 (``-n <= bx, bz < n``, ``0 <= by < MAX_LAYERS``)
+and holds at least ``t_minpoints`` points.  Its colour is that of its median
+point, the points ordered by the key ``r << 16 | g << 8 | b`` (the element of
+rank ``count // 2``, counting from 0); its qualitative colour is the one at
+the smallest squared RGB distance, and a bin farther than ``t_color`` from
+every qualitative colour is left out (4.2.1).
+
+Numpy binning, not an octree: the leaves of an octree of depth k over a cube
+of 2^k bins are exactly these bins, and a flat bin index is all step II needs
+(``bench/vision.py`` measures both ways).  The median is exact without
+sorting the cloud: a 256-way histogram per bin finds the median's red value,
+then its green value among the points of that red, then its blue value.
+"""
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import EmptyCloudError, NotInGridError, VisionError
+from .grid import DX, DY
+from .representation import Bin
+from .settings import OctreeSettings
+
+# p1's y is model y times this (thesis 4.1.2, matrix K): bins become cubes.
+Y_SCALE = DX / DY
+
+# Bins at or above this bin layer are not considered (all nine blocks stacked
+# are 18 bins high).
+MAX_LAYERS = 32
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Step II's result in arrays, for the tools, the viewer and colorpick.
+
+    keys: (m, 3) int32 bins (bx, bz, by) that hold at least t_minpoints points.
+    counts: (m,) int64 points per bin.
+    median: (m, 3) uint8 colour of each bin's median point.
+    codes: (m,) '<U1' qualitative colour, '' where none is within t_color.
+    inside: points that fell in any bin inside the bounds (before t_minpoints).
+    dropped_nan: points dropped for NaN coordinates.
+    """
+
+    keys: np.ndarray
+    counts: np.ndarray
+    median: np.ndarray
+    codes: np.ndarray
+    inside: int
+    dropped_nan: int
+
+    def bins(self):
+        """The coloured bins as Bin records, sorted by (y, x, z)."""
+        out = [Bin(int(x), int(z), int(y), str(c))
+               for (x, z, y), c in zip(self.keys.tolist(), self.codes.tolist()) if c]
+        out.sort(key=lambda b: (b.y, b.x, b.z))
+        return out
+
+
+def check_cloud(xyz, rgb, what="cloud"):
+    """Validate a cloud's arrays: xyz (n, 3) float, rgb (n, 3) uint8, n >= 1.
+
+    Returns (xyz float32, rgb uint8); raises EmptyCloudError for no points and
+    VisionError for wrong shapes.
+    """
+    xyz = np.asarray(xyz)
+    rgb = np.asarray(rgb)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or rgb.shape != xyz.shape:
+        raise VisionError(
+            f"{what} must be (n, 3) positions with (n, 3) colours, "
+            f"not {xyz.shape} and {rgb.shape}")
+    if len(xyz) == 0:
+        raise EmptyCloudError(f"{what} is empty: capture (fnect) and combine (pc combine) first")
+    if xyz.dtype != np.float32:
+        xyz = xyz.astype(np.float32)
+    if rgb.dtype != np.uint8:
+        rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+    return xyz, rgb
+
+
+def drop_nan(xyz, rgb):
+    """Drop points with a NaN or infinite coordinate; returns (xyz, rgb, dropped)."""
+    total = float(np.add.reduce(xyz, axis=None, dtype=np.float64))
+    if np.isfinite(total):
+        return xyz, rgb, 0
+    ok = np.isfinite(xyz).all(axis=1)
+    return xyz[ok], rgb[ok], int(len(ok) - ok.sum())
+
+
+def _grid_shape(octree):
+    """Extended grid: (2n + 2) x (MAX_LAYERS + 2) x (2n + 2) cells, a border of one cell
+    on every side collecting the points outside the bounds."""
+    we = 2 * octree.n + 2
+    return we, MAX_LAYERS + 2
+
+
+def cell_index(xyz, octree, y_scale=Y_SCALE):
+    """Cell of the extended grid per point: (n,) intp.
+
+    xyz: (n, 3) float32 octree coordinates.  Cell = (bx + n + 1) * WE * LE +
+    (bz + n + 1) * LE + (by + 1) with WE = 2n + 2, LE = MAX_LAYERS + 2; bins
+    outside CR1 or below 0 / above MAX_LAYERS are clamped into the border
+    cells, so every point gets a valid cell and no mask is needed.
+    """
+    we, le = _grid_shape(octree)
+    inv = np.array([1.0 / octree.dx, 1.0 / (octree.dy * y_scale), 1.0 / octree.dz], np.float32)
+    f = xyz * inv
+    f += np.array([octree.n + 1, 1, octree.n + 1], np.float32)
+    np.floor(f, out=f)
+    np.maximum(f, np.float32(0), out=f)
+    np.minimum(f, np.array([we - 1, le - 1, we - 1], np.float32), out=f)
+    return (f @ np.array([we * le, 1, le], np.float32)).astype(np.intp)
+
+
+def _interior(octree):
+    """(cells,) bool: the cells of the extended grid inside the bounds."""
+    we, le = _grid_shape(octree)
+    inside = np.zeros((we, we, le), bool)
+    inside[1:-1, 1:-1, 1:-1] = True
+    return inside.ravel()
+
+
+def _cell_bins(cells, octree):
+    """Extended-grid cells -> (m, 3) int32 bins (bx, bz, by)."""
+    we, le = _grid_shape(octree)
+    bx = cells // (we * le) - octree.n - 1
+    bz = (cells // le) % we - octree.n - 1
+    by = cells % le - 1
+    return np.stack([bx, bz, by], axis=1).astype(np.int32)
+
+
+def _select_rank(hist, rank):
+    """Per row, the value whose cumulative count first exceeds rank, and the rank within it."""
+    cum = np.cumsum(hist, axis=1)
+    val = np.argmax(cum > rank[:, None], axis=1)
+    rows = np.arange(len(hist))
+    return val, rank - (cum[rows, val] - hist[rows, val])
+
+
+def _median_in_cells(cell, rgb, ncell, tmin, interior):
+    """Counts and key-median colours per cell, in three histogram passes.
+
+    The key r<<16|g<<8|b orders points lexicographically by (r, g, b): the
+    median's r comes from a 256-bin histogram of r per cell, its g from a
+    histogram of g among the cell's points of that r, its b likewise.
+    Returns (kept cells (m,), counts (m,), median (m, 3) uint8).
+    """
+    r = rgb[:, 0]
+    hist = np.bincount(cell * 256 + r, minlength=ncell * 256).reshape(ncell, 256)
+    counts_all = hist.sum(axis=1)
+    kept = np.flatnonzero((counts_all >= tmin) & interior)
+    m = len(kept)
+    counts = counts_all[kept]
+    median = np.zeros((m, 3), np.uint8)
+    if m == 0:
+        return kept, counts, median, int(counts_all[interior].sum())
+    val, rank = _select_rank(hist[kept], counts // 2)
+    median[:, 0] = val
+    # Per cell: the chosen value of the previous channel (-1 for cells not kept).
+    want = np.full(ncell, -1, np.int16)
+    want[kept] = val
+    sel = np.flatnonzero(want[cell] == r)
+    lut = np.full(ncell, -1, np.intp)
+    lut[kept] = np.arange(m)
+    gid = lut[cell[sel]]
+    for ch in (1, 2):
+        c = rgb[sel, ch]
+        h = np.bincount(gid * 256 + c, minlength=m * 256).reshape(m, 256)
+        val, rank = _select_rank(h, rank)
+        median[:, ch] = val
+        if ch == 1:
+            keep = val[gid] == c
+            sel, gid = sel[keep], gid[keep]
+    return kept, counts, median, int(counts_all[interior].sum())
+
+
+def qualitative(median, octree):
+    """(m, 3) uint8 colours -> (m,) '<U1' nearest qualitative colour, '' beyond t_color."""
+    table = octree.colours()
+    codes = np.array(list(table), dtype="<U1")
+    ref = np.array([table[c] for c in codes], np.int64)
+    d = ((median.astype(np.int64)[:, None, :] - ref[None, :, :]) ** 2).sum(axis=2)
+    best = np.argmin(d, axis=1) if len(median) else np.zeros(0, np.intp)
+    out = codes[best] if len(median) else np.zeros(0, "<U1")
+    far = d[np.arange(len(median)), best] > octree.t_color
+    out = out.copy()
+    out[far] = ""
+    return out
+
+
+def segment_arrays(xyz, rgb, octree=None, y_scale=Y_SCALE, require_inside=True):
+    """Step II in arrays: a cloud in octree coordinates -> Segmentation.
+
+    xyz: (n, 3) float32 octree coordinates (p1); rgb: (n, 3) uint8.
+    Raises EmptyCloudError for an empty cloud, NotInGridError when no point
+    lies inside grid G (with ``require_inside``).  NaN points are dropped
+    (counted in ``dropped_nan``).
+    """
+    octree = octree or OctreeSettings()
+    xyz, rgb = check_cloud(xyz, rgb)
+    xyz, rgb, dropped = drop_nan(xyz, rgb)
+    if len(xyz) == 0:
+        raise EmptyCloudError(f"the cloud holds only NaN points ({dropped}): capture again")
+    cell = cell_index(xyz, octree, y_scale)
+    we, le = _grid_shape(octree)
+    kept, counts, median, inside = _median_in_cells(
+        cell, rgb, we * we * le, octree.t_minpoints, _interior(octree))
+    if inside == 0 and require_inside:
+        raise NotInGridError(
+            "no point of the cloud lies inside grid G: calibrate the camera "
+            "(tools/calibrate) or check the capture settings (tilt, ox, oy, oz)")
+    keys = _cell_bins(kept, octree)
+    return Segmentation(keys, counts.astype(np.int64), median, qualitative(median, octree),
+                        inside, dropped)
+
+
+def segment(xyz, rgb, octree=None, y_scale=Y_SCALE):
+    """Step II: a cloud in octree coordinates -> list of Bin (the bin representation).
+
+    xyz: (n, 3) float32 octree coordinates (p1, mm with y scaled by Y_SCALE);
+    rgb: (n, 3) uint8; octree: OctreeSettings (o1; defaults when None).
+    NaN points are dropped with a warning; an empty cloud or one with no point
+    inside grid G raises a VisionError.
+    """
+    seg = segment_arrays(xyz, rgb, octree, y_scale)
+    if seg.dropped_nan:
+        warnings.warn(f"dropped {seg.dropped_nan} points with NaN coordinates", stacklevel=2)
+    return seg.bins()
+
+
+def median_colour(rgb):
+    """The colour of the median point of a set of points by key r<<16|g<<8|b; (3,) uint8."""
+    rgb = np.asarray(rgb, np.uint8)
+    if len(rgb) == 0:
+        raise EmptyCloudError("no points to take a colour from")
+    cell = np.zeros(len(rgb), np.intp)
+    _, _, median, _ = _median_in_cells(cell, rgb, 1, 1, np.ones(1, bool))
+    return median[0]
