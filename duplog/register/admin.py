@@ -1,0 +1,211 @@
+"""What tools/datalab does: start, stop and inspect a register; reset, save, load structures.
+
+Starting daemonizes by spawning ``python -m duplog.register.daemon`` in a new
+session (stdin closed, stderr to ``daemon.log`` in the register directory)
+and waiting on a pipe until the daemon says it is ready, so that
+``--start`` returns only when the register answers, and a failed start
+reports the daemon's own error.
+"""
+
+import fcntl
+import os
+import subprocess
+import sys
+import time
+
+from ..errors import (FileFormatError, NoRegisterError, RegisterError, UnknownStructureError,
+                      UsageError, ValidationError)
+from ..settings import SETTINGS_TYPES, check_name, load_settings, save_settings
+from .client import Register
+from .paths import RegisterPaths
+from .shm import TYPES
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def attach_or_none(register=None):
+    try:
+        return Register.attach(register)
+    except NoRegisterError:
+        return None
+
+
+def start(register=None, timeout=15.0):
+    """Start the daemon of ``register`` unless one runs; return (Register, started: bool)."""
+    reg = attach_or_none(register)
+    if reg is not None:
+        return reg, False
+    paths = RegisterPaths(register, create=True)
+    paths.make_dirs()
+    r, w = os.pipe()
+    env = dict(os.environ)
+    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["DUPLOG_DAEMON_READY_FD"] = str(w)
+    with open(paths.log_file, "ab") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "duplog.register.daemon", "--register", paths.register],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log,
+            pass_fds=(w,), env=env, cwd="/", start_new_session=True)
+    os.close(w)
+    try:
+        ready = _read_ready(r, timeout)
+    finally:
+        os.close(r)
+    if not ready:
+        try:
+            rc = proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise RegisterError(f"register {paths.register!r} did not come up in {timeout:g} s: "
+                                f"see {paths.log_file}") from None
+        if rc == 3:  # another start won the race
+            return Register.attach(paths.register), False
+        raise RegisterError(f"register {paths.register!r} did not start: {_last_line(paths.log_file)}")
+    return Register.attach(paths.register), True
+
+
+def _read_ready(fd, timeout):
+    import select
+
+    deadline = time.monotonic() + timeout
+    buf = b""
+    while b"ready" not in buf:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        rl, _, _ = select.select([fd], [], [], left)
+        if not rl:
+            return False
+        chunk = os.read(fd, 64)
+        if not chunk:
+            return False
+        buf += chunk
+    return True
+
+
+def _last_line(path):
+    try:
+        with open(path, errors="replace") as fh:
+            lines = [ln.strip() for ln in fh if ln.strip()]
+        return lines[-1] if lines else "no message (empty log)"
+    except OSError:
+        return "no log"
+
+
+def stop(register=None, timeout=10.0):
+    """Stop the register's daemon and wait until it has removed everything."""
+    reg = Register.attach(register)
+    reg.stop()
+    wait_gone(reg.paths, timeout)
+    return reg
+
+
+def wait_gone(paths, timeout=10.0):
+    """Wait until no daemon holds the register's daemon.lock."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not daemon_alive(paths):
+            return True
+        time.sleep(0.01)
+    raise RegisterError(f"register {paths.register!r} did not stop in {timeout:g} s: "
+                        f"kill its daemon (see {paths.pid_file})")
+
+
+def daemon_alive(paths):
+    """True while some process holds the register's daemon.lock."""
+    try:
+        fd = os.open(paths.daemon_lock, os.O_RDWR | os.O_CLOEXEC)
+    except (FileNotFoundError, NotADirectoryError):
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def parse_specs(type_, specs):
+    """``NAME`` or ``NAME=SHOWN`` (visualization: the structure it shows) -> [(name, shown)]."""
+    out = []
+    for spec in specs:
+        name, _, shown = spec.partition("=")
+        check_name(name)
+        if shown:
+            if type_ != "visualization":
+                raise UsageError(f"{spec!r}: NAME=SHOWN is for visualization settings only")
+            check_name(shown)
+        out.append((name, shown or None))
+    return out
+
+
+def reset(reg, type_, specs):
+    """Create or reset structures to their defaults (setup.sh): clouds cleared,
+    strings emptied, settings at the record defaults.  A structure of the name
+    but another type is replaced.  All specs are checked before anything changes.
+    """
+    if type_ not in TYPES:
+        raise ValidationError(f"unknown structure type {type_!r}: use one of {', '.join(TYPES)}")
+    items = parse_specs(type_, specs)
+    existing = {i.name: i.type for i in reg.list()}
+    for name, shown in items:
+        if name in existing and existing[name] != type_:
+            reg.remove(name)
+            del existing[name]
+        if name not in existing:
+            reg.create(name, type_)
+        h = reg.open(name, type_)
+        try:
+            if type_ == "pointcloud":
+                h.clear()
+            elif type_ == "string":
+                h.write("")
+            else:
+                rec = SETTINGS_TYPES[type_]()
+                if shown:
+                    rec = rec.with_changes(structure=shown)
+                h.write(rec)
+                h.write_annex("")
+        finally:
+            h.close()
+
+
+def save(reg, name, path):
+    """Save settings structure ``name`` to a JSON or TOML file."""
+    h = reg.settings(name)
+    try:
+        rec = h.read()
+    finally:
+        h.close()
+    try:
+        save_settings(rec, path)
+    except OSError as exc:
+        raise FileFormatError(f"cannot write {path}: {exc.strerror}") from None
+    return rec
+
+
+def load(reg, name, path):
+    """Load a settings file into structure ``name`` (types must agree)."""
+    h = reg.settings(name)
+    try:
+        rec = load_settings(path, expected=h.record_type)
+        h.write(rec)
+    finally:
+        h.close()
+    return rec
+
+
+def run_script(register, script, args):
+    """``datalab -c SCRIPT ARGS``: start or reuse the register, run SCRIPT in it."""
+    reg, started = start(register)
+    env = dict(os.environ)
+    env["DUPLOG_REGISTER"] = reg.name
+    try:
+        return subprocess.call([script] + list(args), env=env)
+    except FileNotFoundError:
+        raise UsageError(f"no script {script!r}: give a path such as ./setup.sh") from None
+    except PermissionError:
+        raise UsageError(f"{script} is not executable: chmod +x {script}") from None
+    except OSError as exc:
+        raise UsageError(f"cannot run {script}: {exc.strerror}") from None

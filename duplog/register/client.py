@@ -1,0 +1,387 @@
+"""The client side of the register: ``Register`` and the typed handles.
+
+::
+
+    reg = Register.attach()            # $DUPLOG_REGISTER or "default"
+    h = reg.cloud("p1"); xyz, rgb = h.read(); h.write(xyz, rgb)
+    s = reg.settings("o1"); s.update(t_minpoints=40)
+    v = h.version; v = h.wait(v, timeout=1.0)
+
+Names, types and lifetimes go through the daemon (one short connection per
+request); data are read and written in shared memory directly (shm.py), so a
+1.2-million-point cloud costs two memory copies and no socket traffic.
+Kept free of numpy at import time: the string path (tools/str) never loads it.
+"""
+
+import json
+import os
+import socket
+from dataclasses import dataclass
+
+from ..errors import (NoRegisterError, RegisterError, ValidationError, WrongTypeError)
+from ..settings import SETTINGS_TYPES, check_name
+from . import protocol
+from .paths import RegisterPaths, article
+from .shm import POINT_BYTES, TYPES, Structure
+
+
+@dataclass(frozen=True)
+class StructureInfo:
+    """One line of ``Register.list()``: size is points (clouds) or bytes (others)."""
+
+    name: str
+    type: str
+    size: int
+    version: int
+
+
+def no_register_message(register):
+    return (f"no register {register!r} is running: start one with tools/datalab --start "
+            f"(or tools/datalab -c ./setup.sh)")
+
+
+class Register:
+    """A connection to a running register daemon (see the module docstring)."""
+
+    def __init__(self, paths, pid):
+        self.paths = paths
+        self.name = paths.register
+        self.pid = pid
+
+    @classmethod
+    def attach(cls, name=None):
+        """Attach to register ``name`` (default $DUPLOG_REGISTER or "default").
+
+        Raises NoRegisterError when no daemon answers.
+        """
+        paths = RegisterPaths(name, create=False)
+        words = _request(paths, "PING")
+        if len(words) < 3 or words[0] != "duplog-register" or words[1] != str(protocol.PROTOCOL):
+            raise RegisterError(
+                f"register {paths.register!r} speaks another protocol ({' '.join(words)[:60]}): "
+                f"restart it with tools/datalab --stop; tools/datalab --start")
+        return cls(paths, int(words[2]))
+
+    def request(self, verb, *args):
+        return _request(self.paths, verb, *args)
+
+    # -- names and lifetimes ---------------------------------------------------
+    def list(self):
+        """[StructureInfo] of every structure, sorted by name."""
+        out = []
+        for w in self.request("LIST"):
+            n, t, size, version = w.split(":")
+            out.append(StructureInfo(n, t, int(size), int(version)))
+        return out
+
+    def names(self):
+        return [i.name for i in self.list()]
+
+    def type_of(self, name):
+        """The type of structure ``name`` (UnknownStructureError if none)."""
+        check_name(name)
+        return self.request("INFO", name)[0]
+
+    def create(self, name, type):
+        """Create an empty structure (settings at their defaults)."""
+        check_name(name)
+        if type not in TYPES:
+            raise ValidationError(f"unknown structure type {type!r}: use one of {', '.join(TYPES)}")
+        self.request("CREATE", name, type)
+
+    def remove(self, name):
+        check_name(name)
+        self.request("REMOVE", name)
+
+    def stop(self):
+        """Ask the daemon to remove everything and exit."""
+        self.request("STOP")
+
+    # -- handles -------------------------------------------------------------
+    def open(self, name, type=None):
+        """A handle on structure ``name``; ``type`` checks it (WrongTypeError)."""
+        real = self.type_of(name)
+        if type is not None and type != real:
+            if type == "settings" and real in SETTINGS_TYPES:
+                pass
+            else:
+                raise WrongTypeError(
+                    f"structure {name!r} is {article(real)}, not {article(type)}: pick {article(type)} (tools/datalab --list)")
+        s = Structure(self.paths, name, real)
+        if real == "pointcloud":
+            return CloudHandle(s)
+        if real == "string":
+            return StringHandle(s)
+        return SettingsHandle(s)
+
+    def cloud(self, name):
+        return self.open(name, "pointcloud")
+
+    def settings(self, name, type=None):
+        """A settings handle; ``type`` ("capture", "octree", "visualization") checks the kind."""
+        return self.open(name, type or "settings")
+
+    def string(self, name):
+        return self.open(name, "string")
+
+
+def _request(paths, verb, *args):
+    line = protocol.encode_request(verb, *args)
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        sock.settimeout(10.0)
+        try:
+            sock.connect(paths.socket)
+        except (FileNotFoundError, ConnectionRefusedError, NotADirectoryError):
+            raise NoRegisterError(no_register_message(paths.register)) from None
+        except PermissionError:
+            raise NoRegisterError(
+                f"register {paths.register!r} cannot be reached: {paths.socket} is not yours") from None
+        sock.sendall(line)
+        buf = b""
+        while not buf.endswith(b"\n"):
+            chunk = sock.recv(65536)
+            if not chunk:
+                if verb == "STOP":
+                    return []
+                raise NoRegisterError(no_register_message(paths.register))
+            buf += chunk
+    except socket.timeout:
+        raise RegisterError(f"register {paths.register!r} does not answer: restart it "
+                            f"(tools/datalab --stop; tools/datalab --start)") from None
+    finally:
+        sock.close()
+    return protocol.decode_answer(buf)
+
+
+class Handle:
+    """What every handle has: name, type, version, wait, touch."""
+
+    def __init__(self, structure):
+        self.s = structure
+        self.name = structure.name
+        self.type = structure.type
+
+    @property
+    def version(self):
+        """An int that changes with every write (one shared-memory read)."""
+        return self.s.version
+
+    def wait(self, version, timeout=None):
+        """Block until the version differs from ``version``; return it (see Structure.wait)."""
+        return self.s.wait(version, timeout)
+
+    def touch(self):
+        """Bump the version without changing the data (``oct --change``)."""
+        self.s.touch()
+
+    def is_torn(self):
+        """True when the last writer died mid-write."""
+        return self.s.is_torn()
+
+    def close(self):
+        self.s.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self):
+        return f"<{type(self).__name__} {self.name!r} version {self.version}>"
+
+
+class CloudHandle(Handle):
+    """A point cloud: xyz (n, 3) float32 mm, rgb (n, 3) uint8."""
+
+    def __len__(self):
+        return self.s.read(lambda mm, n, n2, cap: n)
+
+    def read(self):
+        """(xyz, rgb): copies, (n, 3) float32 mm and (n, 3) uint8."""
+        import numpy as np
+
+        def copy(mm, n, _n2, cap):
+            rgb_at = (cap // POINT_BYTES) * 12
+            xyz = np.frombuffer(mm, np.float32, 3 * n, 0).reshape(n, 3).copy()
+            rgb = np.frombuffer(mm, np.uint8, 3 * n, rgb_at).reshape(n, 3).copy()
+            return xyz, rgb
+
+        return self.s.read(copy)
+
+    def write(self, xyz, rgb=None):
+        """Replace the cloud.  xyz (n, 3) numbers (mm), rgb (n, 3) 0..255 or None (grey)."""
+        xyz, rgb = check_cloud(xyz, rgb)
+        import numpy as np
+
+        n = len(xyz)
+
+        def fill(mm, cap):
+            rgb_at = (cap // POINT_BYTES) * 12
+            np.frombuffer(mm, np.float32, 3 * n, 0).reshape(n, 3)[...] = xyz
+            np.frombuffer(mm, np.uint8, 3 * n, rgb_at).reshape(n, 3)[...] = rgb
+
+        with self.s.locked():
+            self.s.write(n * POINT_BYTES, fill, n)
+
+    def clear(self):
+        """Make the cloud empty (its capacity stays)."""
+        with self.s.locked():
+            self.s.write(0, lambda mm, cap: None, 0)
+
+
+def check_cloud(xyz, rgb=None):
+    """Validate and convert: -> xyz (n, 3) float32 (finite), rgb (n, 3) uint8."""
+    import numpy as np
+
+    try:
+        xyz = np.asarray(xyz, dtype=np.float32)
+    except (TypeError, ValueError):
+        raise ValidationError("point cloud xyz must be numbers, shape (n, 3)") from None
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        if xyz.size == 0:
+            xyz = xyz.reshape(0, 3)
+        else:
+            raise ValidationError(f"point cloud xyz must have shape (n, 3), not {xyz.shape}")
+    n = len(xyz)
+    if not np.isfinite(xyz).all():
+        raise ValidationError("point cloud xyz holds NaN or infinite values: drop them first")
+    if rgb is None:
+        rgb = np.full((n, 3), 128, np.uint8)
+    else:
+        raw = np.asarray(rgb)
+        if raw.size == 0 and n == 0:
+            raw = raw.reshape(0, 3)
+        if raw.shape != (n, 3):
+            raise ValidationError(f"point cloud rgb must have shape ({n}, 3), not {raw.shape}")
+        if raw.dtype != np.uint8:
+            if not np.issubdtype(raw.dtype, np.number) or (n and (raw.min() < 0 or raw.max() > 255)):
+                raise ValidationError("point cloud rgb must be numbers from 0 to 255")
+            raw = raw.astype(np.uint8)
+        rgb = raw
+    return np.ascontiguousarray(xyz), np.ascontiguousarray(rgb)
+
+
+class StringHandle(Handle):
+    """A string (UTF-8 text)."""
+
+    def __len__(self):
+        return self.s.read(lambda mm, n, n2, cap: n)
+
+    def read(self):
+        return self.s.read(lambda mm, n, _n2, _cap: bytes(mm[:n])).decode("utf-8", "replace")
+
+    def write(self, text):
+        data = _text(text).encode("utf-8")
+
+        def fill(mm, cap):
+            mm[:len(data)] = data
+
+        with self.s.locked():
+            self.s.write(len(data), fill, len(data))
+
+    def append(self, text):
+        """Add ``text`` at the end (under the lock: concurrent appends all land)."""
+        data = _text(text).encode("utf-8")
+        with self.s.locked():
+            old = self.s.read(lambda mm, n, _n2, _cap: n)
+            total = old + len(data)
+
+            def keep(old_mm, new_mm):
+                new_mm[:old] = old_mm[:old]
+
+            def fill(mm, cap):
+                mm[old:total] = data
+
+            self.s.write(total, fill, total, keep=keep)
+
+    def clear(self):
+        self.write("")
+
+
+def _text(text):
+    if not isinstance(text, str):
+        raise ValidationError(f"a string structure holds text, not {type(text).__name__}")
+    return text
+
+
+class SettingsHandle(Handle):
+    """Capture, octree or visualization settings: a record, plus a text annex.
+
+    Data layout: the record as JSON (``count`` bytes), then the annex
+    (``count2`` bytes; the octree settings' annex holds the latest
+    segmentation as bin facts, written by filter).  read() caches the record
+    per version, so polling viewers parse nothing while nothing changes.
+    """
+
+    def __init__(self, structure):
+        super().__init__(structure)
+        self.record_type = SETTINGS_TYPES[structure.type]
+        self._cache = (None, None)
+
+    def _raw(self):
+        return self.s.read(lambda mm, n, n2, _cap: (bytes(mm[:n]), bytes(mm[n:n + n2])))
+
+    def read(self):
+        """The record (a frozen dataclass from duplog.settings)."""
+        v = self.s.version
+        if self._cache[0] == v:
+            return self._cache[1]
+        main, _ = self._raw()
+        rec = self._decode(main)
+        self._cache = (v, rec)
+        return rec
+
+    def _decode(self, main):
+        try:
+            d = json.loads(main)
+            d.pop("type", None)
+            return self.record_type.from_dict(d)
+        except (ValueError, TypeError) as exc:
+            raise RegisterError(f"settings {self.name!r} hold no valid record ({exc}): "
+                                f"reset them (tools/datalab --reset {self.type} {self.name})") from None
+
+    def _put(self, main, annex):
+        def fill(mm, cap):
+            mm[:len(main)] = main
+            mm[len(main):len(main) + len(annex)] = annex
+
+        self.s.write(len(main) + len(annex), fill, len(main), len(annex))
+
+    def write(self, record):
+        """Replace the record (validated: it must be a record of this structure's type)."""
+        if not isinstance(record, self.record_type):
+            raise WrongTypeError(
+                f"structure {self.name!r} holds {self.type} settings, not {type(record).__name__}")
+        main = record.to_json().encode()
+        with self.s.locked():
+            _, annex = self._raw()
+            self._put(main, annex)
+
+    def update(self, **fields):
+        """Change some fields (read-modify-write under the lock); returns the new record."""
+        with self.s.locked():
+            main, annex = self._raw()
+            rec = self._decode(main).with_changes(**fields)
+            self._put(rec.to_json().encode(), annex)
+        return rec
+
+    def set_text(self, *assignments):
+        """Apply ``field=value`` texts (all or none); returns the new record."""
+        with self.s.locked():
+            main, annex = self._raw()
+            rec = self._decode(main)
+            for a in assignments:
+                rec = rec.set_text(a)
+            self._put(rec.to_json().encode(), annex)
+        return rec
+
+    def read_annex(self):
+        return self._raw()[1].decode("utf-8", "replace")
+
+    def write_annex(self, text):
+        annex = _text(text).encode("utf-8")
+        with self.s.locked():
+            main, _ = self._raw()
+            self._put(main, annex)

@@ -1,0 +1,97 @@
+"""Shared test fixtures: a running register and a way to run the tools.
+
+``register``: a fresh register daemon (a real process, real shared memory)
+with a unique name, DUPLOG_REGISTER set for the test and its subprocesses,
+stopped afterwards (SIGTERM if a test broke it); yields the attached Register.
+
+``run_tool(name, *args, input=None, check=False, env=None, timeout=120)``:
+run tools/<name> as a subprocess in text mode; returns CompletedProcess.
+"""
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TOOLS = os.path.join(ROOT, "tools")
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+_counter = itertools.count()
+
+
+def unique_register_name(prefix="t"):
+    """A register name no other test (or test run) uses: prefix, pid, counter."""
+    return f"{prefix}{os.getpid()}_{next(_counter)}"
+
+
+def tool_path(name):
+    return os.path.join(TOOLS, name)
+
+
+def start_register(name):
+    """Start register ``name`` with tools/datalab --start; return the daemon's pid."""
+    out = subprocess.run([tool_path("datalab"), "--register", name, "--start"],
+                         capture_output=True, text=True, timeout=60)
+    if out.returncode != 0:
+        raise RuntimeError(f"datalab --start failed: {out.stderr.strip()}")
+    return int(out.stdout.rsplit("pid ", 1)[1].rstrip(")\n"))
+
+
+def stop_register(name, pid=None):
+    """Stop register ``name``: datalab --stop, else SIGTERM its daemon, then sweep."""
+    out = subprocess.run([tool_path("datalab"), "--register", name, "--stop"],
+                         capture_output=True, text=True, timeout=60)
+    if out.returncode != 0 and pid:
+        try:
+            os.kill(pid, signal.SIGTERM)
+            for _ in range(200):
+                os.kill(pid, 0)
+                time.sleep(0.01)
+        except ProcessLookupError:
+            pass
+    # Whatever a broken test left behind (e.g. a SIGKILLed daemon).
+    from duplog.register.daemon import sweep
+    from duplog.register.paths import RegisterPaths
+    paths = RegisterPaths(name)
+    sweep(paths)
+    for p in (paths.daemon_lock, paths.log_file):
+        try:
+            os.unlink(p)
+        except FileNotFoundError:
+            pass
+    for d in (paths.locks, paths.dir):
+        try:
+            os.rmdir(d)
+        except OSError:
+            pass
+
+
+@pytest.fixture
+def register(monkeypatch):
+    """A fresh running register; yields the attached Register."""
+    from duplog.register import Register
+    name = unique_register_name()
+    pid = start_register(name)
+    monkeypatch.setenv("DUPLOG_REGISTER", name)
+    try:
+        yield Register.attach(name)
+    finally:
+        stop_register(name, pid)
+
+
+@pytest.fixture
+def run_tool():
+    """run_tool(name, *args, input=None, check=False, env=None, timeout=120) -> CompletedProcess."""
+    def run(name, *args, input=None, check=False, env=None, timeout=120):
+        full_env = dict(os.environ)
+        if env:
+            full_env.update(env)
+        return subprocess.run([tool_path(name), *map(str, args)], input=input, capture_output=True,
+                              text=True, check=check, env=full_env, timeout=timeout)
+    return run

@@ -1,0 +1,79 @@
+"""The register's client API against a real daemon and real shared memory."""
+
+import numpy as np
+import pytest
+
+from duplog.errors import (NoRegisterError, StructureExistsError, UnknownStructureError,
+                           ValidationError, WrongTypeError)
+from duplog.register import Register
+from duplog.settings import OctreeSettings, VisualizationSettings
+
+
+def test_cloud_round_trip_and_growth(register):
+    register.create("p1", "pointcloud")
+    h = register.cloud("p1")
+    assert len(h) == 0
+    xyz, rgb = h.read()
+    assert xyz.shape == (0, 3) and xyz.dtype == np.float32 and rgb.dtype == np.uint8
+    rng = np.random.default_rng(1)
+    for n in (10, 5000, 4 * 640 * 480, 7):
+        xyz = rng.normal(size=(n, 3)).astype(np.float32) * 300
+        rgb = rng.integers(0, 256, (n, 3), dtype=np.uint8)
+        v = h.version
+        h.write(xyz, rgb)
+        assert h.version != v and h.version % 2 == 0
+        a, b = register.cloud("p1").read()
+        np.testing.assert_array_equal(a, xyz)
+        np.testing.assert_array_equal(b, rgb)
+    h.clear()
+    assert len(h) == 0
+
+
+def test_settings_defaults_update_annex(register):
+    register.create("o1", "octree")
+    h = register.settings("o1")
+    assert h.read() == OctreeSettings()
+    assert h.update(t_minpoints=40).t_minpoints == 40
+    h.write_annex("bin(0,0,0,r).\n")
+    assert register.settings("o1").read().t_minpoints == 40
+    assert register.settings("o1").read_annex() == "bin(0,0,0,r).\n"
+    with pytest.raises(ValidationError):
+        h.update(t_minpoints=-1)
+    with pytest.raises(WrongTypeError):
+        h.write(VisualizationSettings())
+    assert h.read().t_minpoints == 40
+
+
+def test_string_and_touch(register):
+    register.create("s1", "string")
+    h = register.string("s1")
+    h.write("d22(0,0,0,r).\n")
+    h.append("d22(2,0,0,g).\n" * 1000)
+    assert h.read() == "d22(0,0,0,r).\n" + "d22(2,0,0,g).\n" * 1000
+    v = h.version
+    h.touch()
+    assert h.version > v and h.read().startswith("d22(0,0,0,r)")
+
+
+def test_list_types_and_errors(register):
+    register.create("p1", "pointcloud")
+    register.create("v1", "visualization")
+    infos = {i.name: i for i in register.list()}
+    assert infos["p1"].type == "pointcloud" and infos["v1"].type == "visualization"
+    with pytest.raises(StructureExistsError):
+        register.create("p1", "string")
+    with pytest.raises(WrongTypeError):
+        register.string("p1")
+    with pytest.raises(UnknownStructureError):
+        register.open("nothing")
+    with pytest.raises(ValidationError):
+        register.create("bad name", "string")
+    with pytest.raises(ValidationError):
+        register.create("x", "blob")
+    register.remove("p1")
+    assert "p1" not in register.names()
+
+
+def test_no_register():
+    with pytest.raises(NoRegisterError, match="no register 'nosuch_reg' is running"):
+        Register.attach("nosuch_reg")
