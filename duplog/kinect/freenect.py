@@ -1,0 +1,464 @@
+"""libfreenect through ctypes: a live Kinect v1, or a fakenect recording replayed.
+
+Why ctypes on ``libfreenect_sync`` and not the PyPI ``freenect`` wrapper: the
+wrapper is Cython that must be compiled against libfreenect-dev (a compiler
+and headers at install time) and links libfreenect by name, so it cannot be
+pointed at Debian's fakenect library without LD_PRELOAD tricks.  ctypes needs
+no build, and lets one code path load either library:
+
+- live: ``libfreenect.so.0.5``, then ``libfreenect_sync.so.0.5``;
+- replay: Debian's fakenect ``.../fakenect/libfreenect.so`` with RTLD_GLOBAL,
+  then the real ``libfreenect.so.0.5`` by its full path with RTLD_GLOBAL (it
+  has the same soname; loaded second it only supplies the one symbol fakenect
+  lacks, ``freenect_camera_to_world``), then ``libfreenect_sync.so.0.5``.
+  ``freenect_sync_get_depth`` / ``_get_video`` then replay ``$FAKENECT_PATH``.
+
+What the libraries impose (libfreenect 0.5.3, fakenect.c and
+libfreenect_sync.c), and how this module designs around it:
+
+- fakenect reads FAKENECT_PATH once and walks INDEX.txt once: a process can
+  replay one recording, one time.  A missing file makes it ``exit(1)``; the
+  last line ends its thread, after which ``sync_get`` blocks for ever.
+- libfreenect_sync keeps a background thread and hands out only the latest
+  frame of each stream; a stream not yet started loses its frames.
+
+So every stream (live or replay) runs in a worker process (``python -m
+duplog.kinect.freenect``, started by :class:`FreenectStream`), with one reader
+thread per stream (ctypes releases the GIL while ``sync_get`` waits).  The
+parent validates a recording first (recording.check_recording) and sends the
+worker the frame plan: which depth and video lines make each frame.  The
+worker maps what it receives back onto INDEX lines by their timestamps,
+pairs depth with video, and writes whole frames down a pipe; it reports
+frames the library dropped instead of hanging.  The C libraries' printf's go
+to a log file, never into the data pipe.
+
+The worker imports no numpy; the parent builds arrays straight from the pipe.
+"""
+
+import ctypes
+import json
+import os
+import queue
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+from ..errors import DeviceError, NoKinectError, RecordingError
+
+WIDTH, HEIGHT = 640, 480
+DEPTH_BYTES = WIDTH * HEIGHT * 2
+VIDEO_BYTES = WIDTH * HEIGHT * 3
+FREENECT_DEPTH_11BIT = 0
+FREENECT_VIDEO_RGB = 0
+
+_LIB_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib64",
+             "/usr/lib", "/usr/local/lib")
+
+# Pipe messages: a header, then for a frame the depth and video bytes.
+HEAD = struct.Struct("<4sIIdhhhBxfI")     # magic, depth ts, video ts, time, accel, has, tilt, n
+MAGIC_FRAME, MAGIC_END, MAGIC_ERROR = b"FRM1", b"END1", b"ERR1"
+_ERRORS = {0: DeviceError, 1: NoKinectError, 2: RecordingError}
+
+
+def _find(name, sub=""):
+    for d in _LIB_DIRS:
+        p = os.path.join(d, sub, name)
+        if os.path.exists(p):
+            return p
+    return None
+
+
+def library_paths():
+    """{'real', 'sync', 'fakenect'}: full paths of the libraries (None if absent).
+
+    $DUPLOG_LIBFREENECT, $DUPLOG_LIBFREENECT_SYNC and $DUPLOG_FAKENECT_LIB
+    override the search of the usual library directories.
+    """
+    env = os.environ.get
+    return {
+        "real": env("DUPLOG_LIBFREENECT") or _find("libfreenect.so.0.5"),
+        "sync": env("DUPLOG_LIBFREENECT_SYNC") or _find("libfreenect_sync.so.0.5"),
+        "fakenect": env("DUPLOG_FAKENECT_LIB") or _find("libfreenect.so", "fakenect"),
+    }
+
+
+_LOADED = None
+
+
+def load_sync(replay_dir=None):
+    """Load libfreenect_sync for this process: live, or replaying ``replay_dir``.
+
+    Once per process (the libraries cannot be unloaded); a second call with
+    another mode or recording is an error.  Returns the ctypes library.
+    """
+    global _LOADED
+    key = ("replay", os.path.abspath(replay_dir)) if replay_dir else ("live",)
+    if _LOADED is not None:
+        if _LOADED[0] != key:
+            raise DeviceError(
+                "this process has libfreenect loaded for another stream already: "
+                "replay each recording in its own process (FreenectStream does)")
+        return _LOADED[1]
+    paths = library_paths()
+    missing = [k for k in ("real", "sync") + (("fakenect",) if replay_dir else ()) if not paths[k]]
+    if missing:
+        pkg = "libfreenect-bin" if missing == ["fakenect"] else "libfreenect0.5"
+        raise DeviceError(
+            f"libfreenect not found ({', '.join(missing)}): install it with "
+            f"sudo apt-get install {pkg} (or run ./setup.sh install)")
+    g = os.RTLD_GLOBAL
+    try:
+        if replay_dir:
+            os.environ["FAKENECT_PATH"] = os.path.abspath(replay_dir)
+            ctypes.CDLL(paths["fakenect"], mode=g)
+        ctypes.CDLL(os.path.realpath(paths["real"]), mode=g)
+        lib = ctypes.CDLL(paths["sync"], mode=g)
+    except OSError as exc:
+        raise DeviceError(f"cannot load libfreenect: {exc}") from None
+    vp, u32p = ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(ctypes.c_uint32)
+    for fn in (lib.freenect_sync_get_depth, lib.freenect_sync_get_video):
+        fn.argtypes = [vp, u32p, ctypes.c_int, ctypes.c_int]
+        fn.restype = ctypes.c_int
+    lib.freenect_sync_get_tilt_state.argtypes = [vp, ctypes.c_int]
+    lib.freenect_sync_set_tilt_degs.argtypes = [ctypes.c_int, ctypes.c_int]
+    lib.freenect_sync_set_led.argtypes = [ctypes.c_int, ctypes.c_int]
+    lib.freenect_sync_stop.argtypes = []
+    lib.freenect_sync_stop.restype = None
+    _LOADED = (key, lib)
+    return lib
+
+
+# --- the worker process -------------------------------------------------------
+
+def _reader(lib, kind, index, out, stop):
+    """Reader thread: sync_get one stream, put (timestamp, bytes, tilt state) in ``out``."""
+    get = lib.freenect_sync_get_depth if kind == "d" else lib.freenect_sync_get_video
+    fmt = FREENECT_DEPTH_11BIT if kind == "d" else FREENECT_VIDEO_RGB
+    size = DEPTH_BYTES if kind == "d" else VIDEO_BYTES
+    ptr, ts = ctypes.c_void_p(), ctypes.c_uint32()
+    state = ctypes.c_void_p()
+    while not stop.is_set():
+        if get(ctypes.byref(ptr), ctypes.byref(ts), index, fmt) != 0:
+            out.put(("error", kind))
+            return
+        data = ctypes.string_at(ptr, size)
+        tilt = None
+        if kind == "d" and out.live and lib.freenect_sync_get_tilt_state(ctypes.byref(state), index) == 0:
+            tilt = ctypes.string_at(state, 12)
+        out.put((ts.value, data, tilt))
+
+
+class _Stream(queue.Queue):
+    live = False
+
+
+class _Writer:
+    def __init__(self, fd):
+        self.fd = fd
+
+    def write(self, *parts):
+        for part in parts:
+            view = memoryview(part)
+            while view:
+                n = os.write(self.fd, view)
+                view = view[n:]
+
+    def frame(self, dts, vts, t, accel, tilt, depth, video):
+        has = accel is not None
+        ax, ay, az = accel if has else (0, 0, 0)
+        tl = float("nan") if tilt is None else float(tilt)
+        self.write(HEAD.pack(MAGIC_FRAME, dts, vts, t, ax, ay, az, has, tl, 0), depth, video)
+
+    def end(self, dropped):
+        """The last message: frames dropped, and the worker's CPU seconds (all threads)."""
+        t = os.times()
+        self.write(HEAD.pack(MAGIC_END, 0, 0, t.user + t.system, 0, 0, 0, 0, 0.0, dropped))
+
+    def error(self, code, message):
+        text = message.encode()
+        self.write(HEAD.pack(MAGIC_ERROR, code, 0, 0.0, 0, 0, 0, 0, 0.0, len(text)), text)
+
+
+def _tilt_state(raw):
+    ax, ay, az, half, _ = struct.unpack("<hhhbxi", raw)
+    return (ax, ay, az), half / 2.0
+
+
+def _take(q, positions, cursor, timeout):
+    """Next item of stream queue ``q`` mapped to its INDEX position, or None on timeout."""
+    try:
+        item = q.get(timeout=timeout)
+    except queue.Empty:
+        return None, cursor
+    if item[0] == "error":
+        return item, cursor
+    ts = item[0]
+    j = cursor
+    while j < len(positions) and positions[j][1] != ts:
+        j += 1
+    if j == len(positions):      # unknown timestamp: take it as the next line
+        j = min(cursor, len(positions) - 1)
+    return (positions[j][0], item), j + 1
+
+
+def _serve_replay(lib, plan, w):
+    """Replay: emit the planned frames in order; skip those whose depth was dropped."""
+    dq, vq = _Stream(), _Stream()
+    stop = threading.Event()
+    for kind, q in (("d", dq), ("r", vq)):
+        threading.Thread(target=_reader, args=(lib, kind, 0, q, stop), daemon=True).start()
+    dpos, vpos = plan["depth"], plan["video"]          # [[position, timestamp]]
+    timeout = plan["timeout"]
+    dcur = vcur = 0
+    video = None                                        # (position, bytes, ts)
+    dropped = 0
+    pending_depth = None
+    for f in plan["frames"]:
+        want_d, want_v = f["d"], f["r"]
+        # depth: pull until we reach the wanted line
+        while pending_depth is None or pending_depth[0] < want_d:
+            got, dcur = _take(dq, dpos, dcur, timeout)
+            if got is None or got[0] == "error":
+                w.end(dropped + sum(1 for g in plan["frames"] if g["d"] >= want_d))
+                return
+            pending_depth = (got[0], got[1])
+        if pending_depth[0] > want_d:
+            dropped += 1
+            continue
+        _, (dts, dbytes, _) = pending_depth
+        pending_depth = None
+        while video is None or video[0] < want_v:
+            got, vcur = _take(vq, vpos, vcur, timeout if video is None else min(timeout, 1.0))
+            if got is None or got[0] == "error":
+                break
+            video = (got[0], got[1][1], got[1][0])
+        if video is None:
+            w.end(dropped + 1)
+            return
+        w.frame(dts, video[2], f["time"], f.get("accel"), f.get("tilt"), dbytes, video[1])
+    w.end(dropped)
+
+
+def _serve_live(lib, index, count, w):
+    """Live: each depth frame with the latest video frame, until ``count`` or the pipe closes."""
+    dq, vq = _Stream(), _Stream()
+    dq.live = True
+    stop = threading.Event()
+    for kind, q in (("d", dq), ("r", vq)):
+        threading.Thread(target=_reader, args=(lib, kind, index, q, stop), daemon=True).start()
+    video = None
+    n = 0
+    try:
+        while count is None or n < count:
+            try:
+                item = dq.get(timeout=5.0)
+            except queue.Empty:
+                w.error(0, f"the Kinect (index {index}) sent no depth frame for 5 s: "
+                           f"unplug it and plug it in again")
+                return
+            if item[0] == "error":
+                w.error(1, f"libfreenect found no Kinect at index {index}: connect one "
+                           f"(fnect --list shows what is on USB)")
+                return
+            while True:
+                try:
+                    v = vq.get(timeout=5.0 if video is None else 0.0)
+                except queue.Empty:
+                    break
+                if v[0] == "error":
+                    break
+                video = v
+            if video is None:
+                w.error(0, f"the Kinect (index {index}) sends depth but no video")
+                return
+            accel, tilt = _tilt_state(item[2]) if item[2] else (None, None)
+            w.frame(item[0], video[0], time.time(), accel, tilt, item[1], video[1])
+            n += 1
+        w.end(0)
+    finally:
+        stop.set()
+        lib.freenect_sync_stop()
+
+
+def _worker_main(argv):
+    """Entry of the worker: ``--fd N (--replay DIR | --live INDEX) [--count N]``; plan on stdin."""
+    args = dict(zip(argv[0::2], argv[1::2]))
+    w = _Writer(int(args["--fd"]))
+    try:
+        replay = args.get("--replay")
+        plan = json.loads(sys.stdin.read() or "{}") if replay else None
+        lib = load_sync(replay)
+        if replay:
+            _serve_replay(lib, plan, w)
+        else:
+            count = int(args["--count"]) if "--count" in args else None
+            _serve_live(lib, int(args.get("--live", 0)), count, w)
+    except BrokenPipeError:
+        pass
+    except Exception as exc:      # reported to the parent as one line
+        try:
+            code = 2 if isinstance(exc, RecordingError) else 1 if isinstance(exc, NoKinectError) else 0
+            w.error(code, str(exc))
+        except OSError:
+            pass
+    sys.stdout.flush()
+    os._exit(0)     # reader threads may sit in sync_get for ever
+
+
+# --- the parent side ----------------------------------------------------------
+
+def replay_plan(directory, count=None):
+    """The frame plan the worker needs, from a validated recording."""
+    from . import recording
+    entries = recording.check_recording(directory)
+    pairing = recording.pair_entries(entries)
+    info = recording.frame_info(os.fspath(directory), entries, pairing)
+    frames = []
+    for (i, j, _), (accel, tilt) in zip(pairing, info):
+        frames.append({"d": i, "r": j, "time": entries[i].time, "accel": accel, "tilt": tilt})
+    if count is not None:
+        frames = frames[:count]
+    gaps = [b.time - a.time for a, b in zip(entries, entries[1:])]
+    return {
+        "frames": frames,
+        "depth": [[i, e.timestamp] for i, e in enumerate(entries) if e.kind == "d"],
+        "video": [[i, e.timestamp] for i, e in enumerate(entries) if e.kind == "r"],
+        "timeout": max([0.0] + gaps) + 3.0,
+    }
+
+
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_BOOT = ("import sys; sys.path.insert(0, sys.argv[1]); "
+         "from duplog.kinect.freenect import _worker_main; _worker_main(sys.argv[2:])")
+
+
+class FreenectStream:
+    """Frames from libfreenect in a worker process: a recording replayed, or a live Kinect.
+
+    ``FreenectStream(replay=DIR)`` validates the recording and replays it
+    through Debian's fakenect library at its recorded pace;
+    ``FreenectStream(live=INDEX)`` streams Kinect number INDEX.
+    :meth:`read` returns the next camera.Frame, or None at the end (then
+    :attr:`dropped` says how many recorded frames libfreenect did not deliver).
+    """
+
+    def __init__(self, replay=None, live=None, count=None):
+        if (replay is None) == (live is None):
+            raise ValueError("give exactly one of replay= and live=")
+        plan = replay_plan(replay, count) if replay is not None else None
+        self.source = f"replay:{replay}" if replay is not None else f"kinect:{live}"
+        self.dropped = 0
+        self.frames_read = 0
+        self.ended = False
+        self.worker_cpu = None      # CPU seconds the worker used, known at the end
+        rfd, wfd = os.pipe()
+        try:
+            import fcntl
+            fcntl.fcntl(wfd, 1031, 1 << 20)    # F_SETPIPE_SZ: room for most of a frame
+        except OSError:
+            pass
+        self._log = tempfile.TemporaryFile()
+        cmd = [sys.executable, "-c", _BOOT, _ROOT, "--fd", str(wfd)]
+        cmd += ["--replay", os.path.abspath(replay)] if replay is not None else ["--live", str(int(live))]
+        if count is not None:
+            cmd += ["--count", str(int(count))]
+        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=self._log, stderr=self._log,
+                                      pass_fds=(wfd,), close_fds=True)
+        os.close(wfd)
+        self._pipe = os.fdopen(rfd, "rb", buffering=0)
+        self._proc.stdin.write(json.dumps(plan or {}).encode())
+        self._proc.stdin.close()
+
+    def _read_into(self, buf):
+        view = memoryview(buf).cast("B")
+        got = 0
+        while got < len(view):
+            n = self._pipe.readinto(view[got:])
+            if not n:
+                return False
+            got += n
+        return True
+
+    def _died(self):
+        self._proc.wait()
+        self._log.seek(0)
+        lines = [x for x in self._log.read().decode(errors="replace").splitlines() if x.strip()]
+        last = lines[-1].strip() if lines else f"exit status {self._proc.returncode}"
+        return DeviceError(f"the libfreenect worker of {self.source} stopped: {last}")
+
+    def read(self):
+        """The next frame (camera.Frame), or None at the end of the stream."""
+        import numpy as np
+
+        from .camera import Frame
+        if self.ended:
+            return None
+        head = bytearray(HEAD.size)
+        if not self._read_into(head):
+            self.ended = True
+            raise self._died()
+        magic, dts, vts, t, ax, ay, az, has, tilt, n = HEAD.unpack(head)
+        if magic == MAGIC_END:
+            self.ended = True
+            self.dropped = n
+            self.worker_cpu = t
+            return None
+        if magic == MAGIC_ERROR:
+            self.ended = True
+            text = bytearray(n)
+            self._read_into(text)
+            raise _ERRORS.get(dts, DeviceError)(text.decode(errors="replace"))
+        if magic != MAGIC_FRAME:
+            self.ended = True
+            raise DeviceError(f"the libfreenect worker of {self.source} sent garbage")
+        depth = np.empty((HEIGHT, WIDTH), "<u2")
+        rgb = np.empty((HEIGHT, WIDTH, 3), np.uint8)
+        if not (self._read_into(depth) and self._read_into(rgb)):
+            self.ended = True
+            raise self._died()
+        self.frames_read += 1
+        return Frame(depth=depth.view(np.uint16), rgb=rgb,
+                     accel=(ax, ay, az) if has else None,
+                     tilt=None if tilt != tilt else float(tilt), timestamp=t)
+
+    def __iter__(self):
+        while True:
+            f = self.read()
+            if f is None:
+                return
+            yield f
+
+    def close(self):
+        """Stop the worker (closing the pipe stops it; a stuck one is killed)."""
+        if self._proc is None:
+            return
+        try:
+            self._pipe.close()
+        except OSError:
+            pass
+        try:
+            self._proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+        self._log.close()
+        self._proc = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+if __name__ == "__main__":
+    _worker_main(sys.argv[1:])
