@@ -61,6 +61,10 @@ class RecordingError(FileFormatError):
     """A fakenect recording is missing, incomplete or corrupt."""
 
 
+class EndOfRecordingError(RecordingError):
+    """A recording has no more frames to give."""
+
+
 class DeviceError(DuplogError):
     """The Kinect (or its library) cannot be used."""
 
