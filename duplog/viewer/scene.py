@@ -1,0 +1,430 @@
+"""What a viewer draws: pyvista meshes built from DupLog data, and the Scene holding them.
+
+Display coordinates
+    VTK's world is right-handed; DupLog's model and camera coordinates are
+    left-handed (x right, y up, z away from the viewer).  Every mesh is built
+    in display coordinates ``(x, y, -z)`` (mm), so that the front view looks
+    as the Kinect sees it rather than mirrored.  The Duplo bricks are
+    symmetric in z, so their meshes are placed, not mirrored.
+
+Frames
+    ``"model"``: model coordinates of grid G in mm (p1 is stored in octree
+    coordinates, y times ``Y_SCALE``; :func:`cloud_points` undoes that so that
+    points, bins and bricks share one true-to-size scene).  ``"camera"``: a
+    percept (f, l, b, r) in camera coordinates, seen from the camera.
+
+Meshes (functions, no plotter): :func:`cloud_mesh`, :func:`cubes_mesh` (bins
+as boxes), :func:`bricks_mesh` (blocks as LDraw Duplo bricks with studs),
+:func:`plane_mesh` and :func:`plane_lines` (the grid surface),
+:func:`cube_grid` (the thesis's "Display Cubes").  :class:`Scene` puts them
+in a pyvista Plotter and keeps the content actor for in-place updates.
+"""
+
+import math
+import os
+
+import numpy as np
+
+from ..grid import BINS_PER_LAYER, BLOCK_SIZES, DX, DY, DZ, N
+from ..segmentation import Y_SCALE
+from ..settings import DEFAULT_CAMERA_DISTANCE, OctreeSettings, VisualizationSettings
+
+FLIP = np.array([1.0, 1.0, -1.0], np.float32)
+
+LDRAW_DIR = os.environ.get("DUPLOG_LDRAW", "/work/shared/ldraw")
+LDRAW_PARTS = {"d22": "duplo-3437.ply", "d42": "duplo-3011.ply"}
+LDRAW_PITCH = 32.0            # mm per 2 studs in LDraw
+DUPLO_PITCH = 2 * DX          # 31.7 mm
+
+# Display colours of the bricks (LDraw's Duplo red, green, blue, yellow).
+BRICK_RGB = {"r": (201, 26, 9), "g": (35, 120, 65), "b": (0, 85, 191), "y": (242, 205, 55)}
+PLANE_RGB = (205, 205, 200)
+LINE_RGB = (140, 140, 140)
+CUBE_LINE_RGB = (90, 90, 90)
+
+# Helpers reach this many block layers up (the cube grid).
+CUBE_GRID_LAYERS = 6
+
+# The default view of the model frame: elevation (degrees) and distance (mm).
+VIEW_ELEVATION = 32.0
+VIEW_DISTANCE = 380.0
+
+# Points drawn at most; beyond, an even subset (software OpenGL draws about
+# 2 million points a second on one core).  0 = all.
+DEFAULT_MAX_POINTS = 60000
+
+_template_cache = {}
+
+
+# --- coordinates --------------------------------------------------------------
+
+def to_display(xyz):
+    """(n, 3) model or camera coordinates (mm) -> (n, 3) float32 display coordinates."""
+    return np.asarray(xyz, np.float32) * FLIP
+
+
+def cloud_points(xyz, octree_coords):
+    """(n, 3) float32 cloud (mm) -> display coordinates; undo Y_SCALE for p1-like clouds."""
+    scale = np.array([1.0, 1.0 / Y_SCALE if octree_coords else 1.0, -1.0], np.float32)
+    return np.asarray(xyz, np.float32) * scale
+
+
+def subset(n, max_points):
+    """Indices of an even subset of at most ``max_points`` of ``n`` points (None: all)."""
+    if not max_points or n <= max_points:
+        return None
+    return np.linspace(0, n - 1, max_points).astype(np.int64)
+
+
+# --- meshes ------------------------------------------------------------------
+
+def cloud_mesh(points, rgb):
+    """Points (n, 3) float32 display mm with point array "rgb" (n, 3) uint8."""
+    import pyvista as pv
+    mesh = pv.PolyData(np.ascontiguousarray(points, np.float32))
+    mesh.point_data["rgb"] = np.ascontiguousarray(rgb, np.uint8)
+    return mesh
+
+
+def _boxes(lower, size, rgb, shrink=1.0):
+    """Axis-aligned boxes: lower corners (n, 3) display mm, size (3,) mm, rgb (n, 3)."""
+    import pyvista as pv
+    lower = np.asarray(lower, np.float64).reshape(-1, 3)
+    size = np.asarray(size, np.float64)
+    n = len(lower)
+    corner = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.float64)
+    pad = (1.0 - shrink) / 2.0
+    corner = pad + corner * shrink
+    pts = (lower[:, None, :] + corner[None, :, :] * size).reshape(-1, 3)
+    # Faces of the unit cube on corners numbered i*4 + j*2 + k.
+    quads = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1],
+                      [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]], np.int64)
+    idx = quads[None, :, :] + 8 * np.arange(n)[:, None, None]
+    faces = np.concatenate([np.full((n * 6, 1), 4, np.int64), idx.reshape(-1, 4)], axis=1)
+    mesh = pv.PolyData(pts.astype(np.float32), faces.ravel())
+    mesh.cell_data["rgb"] = np.repeat(np.asarray(rgb, np.uint8).reshape(-1, 3), 6, axis=0)
+    return mesh
+
+
+def cubes_mesh(bins, colours=None, size=(DX, DY, DZ), shrink=0.96):
+    """Bins as boxes in their qualitative colours.
+
+    bins: records with x, z, y (bins) and c; colours: code -> (r, g, b)
+    (default: the octree settings' default qualitative colours); size: the
+    bin (dx, dy, dz) in model mm.  Returns a PolyData of quads, cell array
+    "rgb", or None for no bins.
+    """
+    bins = list(bins)
+    if not bins:
+        return None
+    colours = colours or OctreeSettings().colours()
+    sx, sy, sz = size
+    cells = np.array([(b.x, b.y, b.z) for b in bins], np.float64)
+    # Model box [x, x+sx) x [y, y+sy) x [z, z+sz) -> display z from -(z+sz) to -z.
+    lower = np.stack([cells[:, 0] * sx, cells[:, 1] * sy, -(cells[:, 2] + 1) * sz], axis=1)
+    rgb = np.array([colours[b.c] for b in bins], np.uint8)
+    return _boxes(lower, (sx, sy, sz), rgb, shrink)
+
+
+def brick_template(kind):
+    """(points (m, 3) float64 mm, triangles (t, 3) int64) of a brick, centred, bottom at y=0."""
+    if kind in _template_cache:
+        return _template_cache[kind]
+    import pyvista as pv
+
+    from ..errors import ViewerError
+    base = "d42" if kind == "d24" else kind
+    path = os.path.join(LDRAW_DIR, LDRAW_PARTS[base])
+    try:
+        mesh = pv.read(path)
+    except (OSError, ValueError, FileNotFoundError):
+        raise ViewerError(f"cannot read the Duplo brick mesh {path}: set DUPLOG_LDRAW to the "
+                          f"directory holding {', '.join(LDRAW_PARTS.values())}") from None
+    pts = np.array(mesh.points, np.float64)
+    pts[:, [0, 2]] *= DUPLO_PITCH / LDRAW_PITCH
+    if kind == "d24":
+        pts = np.stack([pts[:, 2], pts[:, 1], -pts[:, 0]], axis=1)   # long side along z
+    tris = np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
+    _template_cache[kind] = (pts, tris)
+    return _template_cache[kind]
+
+
+def block_centre(block):
+    """Model mm of the centre of a block's bottom face: (x, y, z)."""
+    w, d = BLOCK_SIZES[block.kind]
+    return ((block.x + w / 2.0) * DX, block.y * BINS_PER_LAYER * DY, (block.z + d / 2.0) * DZ)
+
+
+def bricks_mesh(blocks, colours=None):
+    """Blocks as Duplo bricks with studs (triangles, cell array "rgb"), or None for none."""
+    import pyvista as pv
+    blocks = list(blocks)
+    if not blocks:
+        return None
+    colours = colours or BRICK_RGB
+    all_pts, all_tris, all_rgb, offset = [], [], [], 0
+    for b in blocks:
+        pts, tris = brick_template(b.kind)
+        cx, cy, cz = block_centre(b)
+        all_pts.append(pts + np.array([cx, cy, -cz]))
+        all_tris.append(tris + offset)
+        all_rgb.append(np.tile(np.asarray(colours[b.c], np.uint8), (len(tris), 1)))
+        offset += len(pts)
+    tris = np.concatenate(all_tris)
+    faces = np.concatenate([np.full((len(tris), 1), 3, np.int64), tris], axis=1).ravel()
+    mesh = pv.PolyData(np.concatenate(all_pts).astype(np.float32), faces)
+    mesh.cell_data["rgb"] = np.concatenate(all_rgb)
+    return mesh
+
+
+def plane_mesh(n=N, size=(DX, DZ)):
+    """The grid surface: a square of 2n x 2n bins at y = 0 (display mm)."""
+    import pyvista as pv
+    sx, sz = size
+    return pv.Plane(center=(0.0, -0.3, 0.0), direction=(0.0, 1.0, 0.0),
+                    i_size=2 * n * sx, j_size=2 * n * sz, i_resolution=1, j_resolution=1)
+
+
+def plane_lines(n=N, size=(DX, DZ)):
+    """The bin boundaries on the grid surface as line segments (display mm)."""
+    import pyvista as pv
+    sx, sz = size
+    k = np.arange(-n, n + 1, dtype=np.float64)
+    segs = []
+    for v in k:
+        segs.append(((v * sx, 0.0, -n * sz), (v * sx, 0.0, n * sz)))
+        segs.append(((-n * sx, 0.0, v * sz), (n * sx, 0.0, v * sz)))
+    return pv.line_segments_from_points(np.array(segs, np.float32).reshape(-1, 3))
+
+
+def cube_grid(n=N, layers=CUBE_GRID_LAYERS, size=(DX, DY, DZ)):
+    """The cube grid of bins (the thesis's "Display Cubes"): every bin edge, as lines."""
+    import pyvista as pv
+    sx, sy, sz = size
+    xs = np.arange(-n, n + 1) * sx
+    ys = np.arange(0, layers * BINS_PER_LAYER + 1) * sy
+    zs = np.arange(-n, n + 1) * sz
+    return pv.RectilinearGrid(xs, ys, zs).extract_all_edges()
+
+
+# --- the scene -----------------------------------------------------------------
+
+class Scene:
+    """A pyvista Plotter showing one content (cloud, bins or bricks) and the helpers.
+
+    ``settings``: a VisualizationSettings record (window size, background,
+    plane, cubes, point size).  ``frame``: "model" or "camera" (see the
+    module docstring).  ``offscreen``: render to memory (call
+    :func:`duplog.viewer.backend.choose` first).
+    """
+
+    def __init__(self, settings=None, frame="model", offscreen=True,
+                 max_points=DEFAULT_MAX_POINTS, bin_size=(DX, DY, DZ)):
+        import pyvista as pv
+        self.settings = settings or VisualizationSettings()
+        self.frame = frame
+        self.max_points = max_points
+        self.bin_size = tuple(bin_size)
+        self.plotter = pv.Plotter(off_screen=offscreen,
+                                  window_size=(self.settings.width, self.settings.height))
+        self.plotter.ren_win.SetMultiSamples(0)     # software OpenGL: MSAA costs more than it shows
+        self.kind = None            # "cloud", "bins", "blocks" or None
+        self.mesh = None
+        self.actor = None
+        self.shown_points = 0       # points of the cloud drawn (after subsetting)
+        self._subset = (None, None)
+        self._helpers = {}
+        self._message = None
+        self.apply(self.settings, force=True)
+        self.reset_camera()
+
+    # -- settings and helpers ------------------------------------------------
+    def apply(self, settings, force=False):
+        """Take a (changed) VisualizationSettings record: size, background, helpers, points."""
+        old = self.settings
+        self.settings = settings
+        if force or (settings.width, settings.height) != (old.width, old.height):
+            self.plotter.window_size = (settings.width, settings.height)
+        self.plotter.set_background([c / 255.0 for c in settings.background])
+        self._set_helper("plane", settings.plane and self.frame == "model",
+                         lambda: plane_mesh(size=(self.bin_size[0], self.bin_size[2])),
+                         dict(color=[c / 255.0 for c in PLANE_RGB], ambient=0.3))
+        self._set_helper("lines", settings.plane and self.frame == "model",
+                         lambda: plane_lines(size=(self.bin_size[0], self.bin_size[2])),
+                         dict(color=[c / 255.0 for c in LINE_RGB], line_width=1, lighting=False))
+        self._set_helper("cubes", settings.cubes and self.frame == "model",
+                         lambda: cube_grid(size=self.bin_size),
+                         dict(color=[c / 255.0 for c in CUBE_LINE_RGB], line_width=1,
+                              opacity=0.5, lighting=False))
+        if self.kind == "cloud" and self.actor is not None:
+            self.actor.prop.point_size = settings.point_size
+
+    def _set_helper(self, name, on, build, style):
+        actor = self._helpers.get(name)
+        if on and actor is None:
+            self._helpers[name] = self.plotter.add_mesh(build(), name=f"helper-{name}",
+                                                        reset_camera=False, pickable=False, **style)
+        elif not on and actor is not None:
+            self.plotter.remove_actor(actor, render=False)
+            del self._helpers[name]
+
+    def helpers(self):
+        """Names of the helpers shown: some of "plane", "lines", "cubes"."""
+        return sorted(self._helpers)
+
+    def reset_camera(self):
+        """The default view: the Kinect's own (camera frame) or the default set-up (model)."""
+        cam = self.plotter.camera
+        if self.frame == "camera":
+            cam.position = (0.0, 0.0, 0.0)
+            cam.focal_point = (0.0, 0.0, -DEFAULT_CAMERA_DISTANCE)
+            cam.up = (0.0, 1.0, 0.0)
+            cam.view_angle = 2 * math.degrees(math.atan(240.0 / 591.04))
+            cam.clipping_range = (50.0, 10000.0)
+        else:
+            # From the front, above the Kinect's default set-up, close enough
+            # that the grid (2n bins wide) and a few layers fill the window.
+            t = math.radians(VIEW_ELEVATION)
+            target = (0.0, 25.0, 0.0)
+            cam.focal_point = target
+            cam.position = (0.0, target[1] + VIEW_DISTANCE * math.sin(t),
+                            VIEW_DISTANCE * math.cos(t))
+            cam.up = (0.0, 1.0, 0.0)
+            cam.view_angle = 40.0
+            cam.clipping_range = (10.0, 5000.0)
+
+    # -- content -----------------------------------------------------------------
+    def _replace(self, kind, mesh, **style):
+        if self.actor is not None:
+            self.plotter.remove_actor(self.actor, render=False)
+        self.kind, self.mesh, self.actor = kind, mesh, None
+        if mesh is not None:
+            self.actor = self.plotter.add_mesh(mesh, name="content", reset_camera=False, **style)
+
+    def show_cloud(self, xyz, rgb, octree_coords=None):
+        """Draw a point cloud: xyz (n, 3) float32 mm, rgb (n, 3) uint8.
+
+        ``octree_coords`` (default: frame == "model") undoes p1's y scale.
+        Points are updated in place when the number drawn stays the same.
+        """
+        if octree_coords is None:
+            octree_coords = self.frame == "model"
+        xyz = np.asarray(xyz, np.float32).reshape(-1, 3)
+        rgb = np.asarray(rgb, np.uint8).reshape(-1, 3)
+        n = len(xyz)
+        if self._subset[0] != n:
+            self._subset = (n, subset(n, self.max_points))
+        idx = self._subset[1]
+        if idx is not None:
+            xyz, rgb = xyz[idx], rgb[idx]
+        pts = cloud_points(xyz, octree_coords)
+        self.shown_points = len(pts)
+        if len(pts) == 0:
+            self._replace("cloud", None)
+            return
+        if self.kind == "cloud" and self.mesh is not None and self.mesh.n_points == len(pts):
+            self.mesh.points[...] = pts
+            self.mesh.point_data["rgb"][...] = rgb
+            self.mesh.GetPoints().Modified()
+            self.mesh.GetPointData().GetArray("rgb").Modified()
+            self.mesh.Modified()
+            return
+        self._replace("cloud", cloud_mesh(pts, rgb), scalars="rgb", rgb=True,
+                      point_size=self.settings.point_size, lighting=False,
+                      show_scalar_bar=False)
+
+    def show_bins(self, bins, colours=None, size=None):
+        """Draw bins as boxes (the octree view); colours: code -> rgb (octree settings)."""
+        mesh = cubes_mesh(bins, colours, size or self.bin_size)
+        self._replace("bins", mesh, scalars="rgb", rgb=True, preference="cell",
+                      show_edges=True, edge_color=[0.2, 0.2, 0.2], show_scalar_bar=False)
+
+    def show_blocks(self, blocks, colours=None):
+        """Draw blocks as Duplo bricks on the grid surface."""
+        mesh = bricks_mesh(blocks, colours)
+        self._replace("blocks", mesh, scalars="rgb", rgb=True, preference="cell",
+                      smooth_shading=False, show_scalar_bar=False)
+
+    def clear(self):
+        self._replace(None, None)
+
+    def message(self, text):
+        """A line of text in the upper left corner (None removes it)."""
+        if self._message is not None:
+            self.plotter.remove_actor(self._message, render=False)
+            self._message = None
+        if text:
+            bg = self.settings.background
+            dark = sum(bg) < 3 * 128
+            self._message = self.plotter.add_text(text, position="upper_left", font_size=10,
+                                                  color="white" if dark else "black",
+                                                  name="message", render=False)
+
+    # -- output --------------------------------------------------------------------
+    def render(self):
+        self.plotter.ren_win.Render()
+
+    def image(self):
+        """Render and return the frame: (height, width, 3) uint8."""
+        from vtkmodules.vtkRenderingCore import vtkWindowToImageFilter
+        from vtkmodules.util.numpy_support import vtk_to_numpy
+        self.render()
+        f = vtkWindowToImageFilter()
+        f.SetInput(self.plotter.ren_win)
+        f.SetInputBufferTypeToRGB()
+        f.ReadFrontBufferOff()
+        f.Update()
+        img = f.GetOutput()
+        w, h, _ = img.GetDimensions()
+        arr = vtk_to_numpy(img.GetPointData().GetScalars()).reshape(h, w, 3)
+        return np.ascontiguousarray(arr[::-1])
+
+    def save(self, path):
+        """Render and write a PNG (atomically: a reader never sees half a file)."""
+        from ..errors import ViewerError
+        img = self.image()
+        tmp = f"{path}.tmp{os.getpid()}.png"
+        try:
+            _write_png(tmp, img)
+            os.replace(tmp, path)
+        except OSError as exc:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise ViewerError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+    def project(self, xyz_model):
+        """Pixels (n, 2) (column, row of image()) of model-mm points (n, 3), as drawn now."""
+        pts = to_display(np.asarray(xyz_model, np.float64).reshape(-1, 3)).astype(np.float64)
+        w, h = self.plotter.window_size
+        ren = self.plotter.renderer
+        m = ren.GetActiveCamera().GetCompositeProjectionTransformMatrix(w / h, -1, 1)
+        mat = np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+        hom = np.concatenate([pts, np.ones((len(pts), 1))], axis=1) @ mat.T
+        ndc = hom[:, :3] / hom[:, 3:4]
+        col = (ndc[:, 0] + 1.0) / 2.0 * w
+        row = (1.0 - (ndc[:, 1] + 1.0) / 2.0) * h
+        return np.stack([col, row], axis=1)
+
+    def close(self):
+        self.plotter.close()
+
+
+def _write_png(path, img):
+    """(h, w, 3) uint8 -> PNG file, through VTK's writer."""
+    from vtkmodules.vtkIOImage import vtkPNGWriter
+    from vtkmodules.vtkCommonDataModel import vtkImageData
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    h, w, _ = img.shape
+    data = vtkImageData()
+    data.SetDimensions(w, h, 1)
+    arr = numpy_to_vtk(np.ascontiguousarray(img[::-1]).reshape(-1, 3), deep=True)
+    arr.SetNumberOfComponents(3)
+    data.GetPointData().SetScalars(arr)
+    writer = vtkPNGWriter()
+    writer.SetFileName(path)
+    writer.SetInputData(data)
+    writer.Write()
+    if not os.path.exists(path):
+        raise OSError(f"the PNG writer could not create {path}")
