@@ -43,18 +43,25 @@ def start_register(name):
     return int(out.stdout.rsplit("pid ", 1)[1].rstrip(")\n"))
 
 
+def alive(pid):
+    """True while process ``pid`` runs (a zombie waiting to be reaped counts as dead)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
 def stop_register(name, pid=None):
     """Stop register ``name``: datalab --stop, else SIGTERM its daemon, then sweep."""
     out = subprocess.run([tool_path("datalab"), "--register", name, "--stop"],
                          capture_output=True, text=True, timeout=60)
-    if out.returncode != 0 and pid:
-        try:
-            os.kill(pid, signal.SIGTERM)
-            for _ in range(200):
-                os.kill(pid, 0)
-                time.sleep(0.01)
-        except ProcessLookupError:
-            pass
+    if out.returncode != 0 and pid and alive(pid):
+        os.kill(pid, signal.SIGTERM)
+        for _ in range(200):
+            if not alive(pid):
+                break
+            time.sleep(0.01)
     # Whatever a broken test left behind (e.g. a SIGKILLed daemon).
     from duplog.register.daemon import sweep
     from duplog.register.paths import RegisterPaths

@@ -1,0 +1,127 @@
+"""Concurrency and crashes, with real processes on real shared memory.
+
+- readers never see a mix of two writes over thousands of rewrites (clouds
+  that grow and shrink, strings);
+- a writer SIGKILLed mid-write: the next writer gets the lock within a second
+  and the half-written structure reads as torn until then;
+- a reader SIGKILLed holding the shared lock blocks nobody;
+- wait() wakes on a write in another process; concurrent appends all land.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from duplog.errors import TornWriteError
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+WORKERS = os.path.join(HERE, "test_register_workers.py")
+
+
+def spawn(*args):
+    return subprocess.Popen([sys.executable, WORKERS, *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def result(proc, timeout=120):
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def ready(proc):
+    line = proc.stdout.readline()
+    assert json.loads(line) == {"ready": True}, proc.stderr.read() if not line else line
+
+
+@pytest.mark.parametrize("kind,type_,writes", [("cloud", "pointcloud", 3000), ("string", "string", 4000)])
+def test_readers_never_see_a_mix_of_two_writes(register, tmp_path, kind, type_, writes):
+    register.create("x", type_)
+    stop = tmp_path / "stop"
+    readers = [spawn("reader", register.name, "x", kind, stop) for _ in range(3)]
+    w = spawn("writer", register.name, "x", kind, writes)
+    wres = result(w)
+    stop.touch()
+    rres = [result(r) for r in readers]
+    assert wres["writes"] == writes
+    assert register.open("x").version == 2 * writes
+    for r in rres:
+        assert r["reads"] >= 10
+    # The readers saw the writes go by (not one frozen state).
+    assert max(r["distinct"] for r in rres) > 1
+
+
+def test_writer_killed_mid_write(register, run_tool):
+    register.create("s1", "string")
+    h = register.string("s1")
+    h.write("whole")
+    w = spawn("die_mid_write", register.name, "s1")
+    ready(w)
+    assert h.version % 2 == 1  # the write is in progress ...
+    os.kill(w.pid, signal.SIGKILL)
+    w.wait()
+    # ... and stays torn: reported as such, never served as whole data.
+    with pytest.raises(TornWriteError, match="died mid-write"):
+        h.read()
+    assert h.is_torn()
+    out = run_tool("str", "--get", "s1")
+    assert out.returncode == 2 and "died mid-write" in out.stderr and out.stdout == ""
+    assert "torn" in run_tool("datalab", "--list").stdout
+    # The next writer has the lock within a second, and the structure is whole again.
+    assert result(spawn("write_within", register.name, "s1", "again", 1.0)) == {"written": True}
+    assert h.read() == "again" and h.version % 2 == 0 and not h.is_torn()
+    assert run_tool("str", "--get", "s1").stdout == "again"
+
+
+def test_writer_killed_while_growing_a_cloud(register):
+    import numpy as np
+    register.create("p1", "pointcloud")
+    c = register.cloud("p1")
+    c.write(np.zeros((10, 3)), np.zeros((10, 3)))
+    w = spawn("die_mid_write", register.name, "p1")
+    ready(w)
+    os.kill(w.pid, signal.SIGKILL)
+    w.wait()
+    with pytest.raises(TornWriteError):
+        c.read()
+    xyz = np.arange(3 * 300000, dtype=np.float32).reshape(-1, 3)
+    c.write(xyz, np.ones_like(xyz, dtype=np.uint8))
+    np.testing.assert_array_equal(register.cloud("p1").read()[0], xyz)
+
+
+def test_reader_killed_holding_the_shared_lock_blocks_nobody(register):
+    register.create("s1", "string")
+    r = spawn("hold_shared", register.name, "s1")
+    ready(r)
+    os.kill(r.pid, signal.SIGKILL)
+    r.wait()
+    assert result(spawn("write_within", register.name, "s1", "free", 1.0)) == {"written": True}
+    assert register.string("s1").read() == "free"
+
+
+def test_wait_wakes_on_a_write_in_another_process(register):
+    register.create("o1", "octree")
+    h = register.settings("o1")
+    v0 = h.version
+    waiter = spawn("wait_change", register.name, "o1", v0, 30)
+    ready(waiter)
+    h.update(t_minpoints=33)
+    got = result(waiter)
+    assert got["version"] == h.version != v0
+    # With a timeout and no write, wait returns the unchanged version.
+    assert h.wait(h.version, timeout=0.05) == h.version
+
+
+def test_concurrent_appends_all_land(register):
+    register.create("s2", "string")
+    procs = [spawn("append_many", register.name, "s2", tag, 200) for tag in "abc"]
+    for p in procs:
+        assert result(p) == {"appended": 200}
+    parts = register.string("s2").read().rstrip(";").split(";")
+    assert sorted(parts) == sorted(f"{t}:{i}" for t in "abc" for i in range(200))
+    for t in "abc":  # each writer's appends in its own order
+        assert [p for p in parts if p.startswith(t)] == [f"{t}:{i}" for i in range(200)]

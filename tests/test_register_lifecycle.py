@@ -1,0 +1,188 @@
+"""Lifetimes, debris, permissions and side-by-side registers (real daemons)."""
+
+import os
+import signal
+import stat
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, alive, start_register, stop_register, unique_register_name
+from duplog.errors import NoRegisterError
+from duplog.register import Register
+from duplog.register.paths import RegisterPaths, runtime_base
+
+
+def shm_entries(paths):
+    return [e for e in os.listdir("/dev/shm") if e.startswith(paths.shm_prefix)]
+
+
+def wait_dead(pid):
+    for _ in range(1000):
+        if not alive(pid):  # a zombie (nobody reaps it at once here) counts as dead
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"process {pid} still alive")
+
+
+def fill_register(reg):
+    reg.create("p1", "pointcloud")
+    reg.create("o1", "octree")
+    reg.create("s1", "string")
+    xyz = np.ones((700000, 3), np.float32)  # grows: a second data generation
+    reg.cloud("p1").write(xyz, np.zeros((700000, 3), np.uint8))
+    reg.string("s1").write("d22(0,0,0,r).\n")
+    reg.settings("o1").write_annex("bin(0,0,0,r).\n")
+
+
+def test_sigterm_leaves_nothing():
+    name = unique_register_name("term")
+    pid = start_register(name)
+    try:
+        reg = Register.attach(name)
+        fill_register(reg)
+        paths = reg.paths
+        assert len(shm_entries(paths)) == 6 and os.path.exists(paths.socket)
+        os.kill(pid, signal.SIGTERM)
+        wait_dead(pid)
+        assert shm_entries(paths) == []
+        assert not os.path.exists(paths.dir)
+        with pytest.raises(NoRegisterError):
+            Register.attach(name)
+    finally:
+        stop_register(name)
+
+
+def test_stop_leaves_nothing(run_tool):
+    name = unique_register_name("stop")
+    start_register(name)
+    try:
+        reg = Register.attach(name)
+        fill_register(reg)
+        out = run_tool("datalab", "--register", name, "--stop")
+        assert out.returncode == 0, out.stderr
+        assert shm_entries(reg.paths) == [] and not os.path.exists(reg.paths.dir)
+        out = run_tool("datalab", "--register", name, "--status")
+        assert out.returncode == 1 and "not running" in out.stdout
+    finally:
+        stop_register(name)
+
+
+def test_sigkilled_daemon_debris_is_swept_by_the_next_start(run_tool):
+    name = unique_register_name("kill")
+    pid = start_register(name)
+    try:
+        reg = Register.attach(name)
+        fill_register(reg)
+        paths = reg.paths
+        os.kill(pid, signal.SIGKILL)
+        wait_dead(pid)
+        assert len(shm_entries(paths)) == 6 and os.path.exists(paths.socket)  # debris
+        out = run_tool("str", "--get", "s1", env={"DUPLOG_REGISTER": name})
+        assert out.returncode == 2 and f"no register '{name}' is running" in out.stderr
+        pid = start_register(name)
+        assert shm_entries(paths) == []
+        reg = Register.attach(name)
+        assert reg.list() == []
+        reg.create("s1", "string")
+        reg.string("s1").write("fresh")
+        assert reg.string("s1").read() == "fresh"
+        assert "swept 6" in open(paths.log_file).read()
+    finally:
+        stop_register(name, pid)
+
+
+def test_permissions(register):
+    fill_register(register)
+    paths = register.paths
+    mode = lambda p: stat.S_IMODE(os.stat(p).st_mode)
+    assert mode(runtime_base()) == 0o700
+    assert mode(paths.dir) == 0o700 and mode(paths.locks) == 0o700
+    assert mode(paths.socket) == 0o600
+    for e in shm_entries(paths):
+        st = os.stat(os.path.join("/dev/shm", e))
+        assert stat.S_IMODE(st.st_mode) == 0o600 and st.st_uid == os.getuid()
+    for f in os.listdir(paths.locks):
+        assert mode(os.path.join(paths.locks, f)) == 0o600
+
+
+def test_two_registers_side_by_side():
+    a, b = unique_register_name("a"), unique_register_name("b")
+    pa, pb = start_register(a), start_register(b)
+    try:
+        ra, rb = Register.attach(a), Register.attach(b)
+        for r, text in ((ra, "from a"), (rb, "from b")):
+            r.create("s1", "string")
+            r.string("s1").write(text)
+        assert ra.string("s1").read() == "from a" and rb.string("s1").read() == "from b"
+        stop_register(a, pa)
+        assert rb.string("s1").read() == "from b"
+        assert shm_entries(RegisterPaths(a)) == [] and len(shm_entries(rb.paths)) == 2
+        with pytest.raises(NoRegisterError):
+            Register.attach(a)
+    finally:
+        stop_register(a, pa)
+        stop_register(b, pb)
+
+
+def test_second_start_reuses(run_tool, register):
+    out = run_tool("datalab", "--start")
+    assert out.returncode == 0 and "already running" in out.stdout and str(register.pid) in out.stdout
+
+
+def test_removed_structure_is_gone_for_open_handles(register):
+    register.create("s1", "string")
+    h = register.string("s1")
+    h.write("x")
+    v = h.version
+    register.remove("s1")
+    assert h.wait(v, timeout=5) != v  # a waiter wakes up
+    with pytest.raises(Exception, match="removed"):
+        h.read()
+    assert shm_entries(register.paths) == []
+    register.create("s1", "string")  # the name is free again, the old handle still dead
+    assert register.string("s1").read() == ""
+
+
+def test_setup_script_creates_and_resets_defaults(run_tool):
+    from duplog.settings import CaptureSettings, OctreeSettings, VisualizationSettings
+    name = unique_register_name("setup")
+    try:
+        out = run_tool("datalab", "--register", name, "-c", os.path.join(ROOT, "setup.sh"))
+        assert out.returncode == 0, out.stderr
+        reg = Register.attach(name)
+        types = {i.name: i.type for i in reg.list()}
+        assert types == {**{n: "pointcloud" for n in ("p1", "f", "l", "r", "b")}, "f1": "capture",
+                         "o1": "octree", "s1": "string", "s2": "string",
+                         **{n: "visualization" for n in ("v1", "v2", "v3", "v4", "vf", "vl", "vr", "vb")}}
+        shows = {n: reg.settings(n).read().structure for n in types if types[n] == "visualization"}
+        assert shows == {"v1": "p1", "v2": "o1", "v3": "s1", "v4": "s2",
+                         "vf": "f", "vl": "l", "vr": "r", "vb": "b"}
+        # Change things, run it again: everything back to the defaults.
+        reg.settings("o1").update(t_minpoints=7)
+        reg.settings("f1").update(tilt=10.0)
+        reg.settings("v1").update(structure="b", cubes=True)
+        reg.string("s1").write("d22(0,0,0,r).")
+        reg.cloud("p1").write(np.ones((5, 3)), np.ones((5, 3)))
+        out = run_tool("datalab", "--register", name, "-c", os.path.join(ROOT, "setup.sh"))
+        assert out.returncode == 0, out.stderr
+        assert reg.settings("o1").read() == OctreeSettings()
+        assert reg.settings("f1").read() == CaptureSettings()
+        assert reg.settings("v1").read() == VisualizationSettings(structure="p1")
+        assert reg.string("s1").read() == "" and len(reg.cloud("p1")) == 0
+    finally:
+        stop_register(name)
+
+
+def test_datalab_c_exports_the_register_and_passes_the_status(run_tool, tmp_path):
+    name = unique_register_name("c")
+    script = tmp_path / "script.sh"
+    script.write_text('#!/bin/sh\necho "in $DUPLOG_REGISTER"\nexit 7\n')
+    script.chmod(0o700)
+    try:
+        out = run_tool("datalab", "--register", name, "-c", script)
+        assert out.returncode == 7 and out.stdout.strip() == f"in {name}"
+        assert Register.attach(name).name == name  # started, and left running
+    finally:
+        stop_register(name)
