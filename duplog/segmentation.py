@@ -8,7 +8,13 @@ bin of the default octree settings is a cube of 15.85 mm.  A bin of settings
 and ``floor(y / (dy * Y_SCALE)) = by``.
 
 A bin counts when it lies within CR1 (``-n <= bx, bz < n``, ``0 <= by < MAX_LAYERS``)
-and holds at least ``t_minpoints`` points.  Its colour is that of its median
+and holds at least ``t_minpoints`` points, of which at least ``t_minpoints / 4``
+(UPPER_SHARE) lie in the upper half of the bin: the *stud rule*.  The studs
+rise 4.4 mm above a block's top face into the bin above; after the drop of
+step I's offsets (1.5 mm) their points fill only the lowest 3 mm of that bin
+(plus noise), while a bin of a block's own has face points over its whole
+height (or its top face, at 8 mm).  So studs never make a bin above a block,
+while every seen bin of a block keeps its points.  Its colour is that of its median
 point, the points ordered by the key ``r << 16 | g << 8 | b`` (the element of
 rank ``count // 2``, counting from 0); its qualitative colour is the one at
 the smallest squared RGB distance, and a bin farther than ``t_color`` from
@@ -37,6 +43,14 @@ Y_SCALE = DX / DY
 # Bins at or above this bin layer are not considered (all nine blocks stacked
 # are 18 bins high).
 MAX_LAYERS = 32
+
+# The stud rule: a bin also needs this share of t_minpoints in its upper half.
+UPPER_SHARE = 0.25
+
+
+def upper_min(octree):
+    """Points a bin needs in its upper half (the stud rule): UPPER_SHARE * t_minpoints."""
+    return int(np.ceil(UPPER_SHARE * octree.t_minpoints))
 
 
 @dataclass(frozen=True)
@@ -97,28 +111,30 @@ def drop_nan(xyz, rgb):
 
 
 def _grid_shape(octree):
-    """Extended grid: (2n + 2) x (MAX_LAYERS + 2) x (2n + 2) cells, a border of one cell
+    """Extended grid: (2n + 2) x (2n + 2) x (MAX_LAYERS + 2) cells, a border of one cell
     on every side collecting the points outside the bounds."""
     we = 2 * octree.n + 2
     return we, MAX_LAYERS + 2
 
 
 def cell_index(xyz, octree, y_scale=Y_SCALE):
-    """Cell of the extended grid per point: (n,) intp.
+    """Half-cell of the extended grid per point: (n,) intp.
 
-    xyz: (n, 3) float32 octree coordinates.  Cell = (bx + n + 1) * WE * LE +
-    (bz + n + 1) * LE + (by + 1) with WE = 2n + 2, LE = MAX_LAYERS + 2; bins
-    outside CR1 or below 0 / above MAX_LAYERS are clamped into the border
-    cells, so every point gets a valid cell and no mask is needed.
+    xyz: (n, 3) float32 octree coordinates.  Each cell of the extended grid
+    is split in y into a lower and an upper half: half-cell = cell * 2 +
+    upper, where cell = (bx + n + 1) * WE * LE + (bz + n + 1) * LE + (by + 1),
+    WE = 2n + 2, LE = MAX_LAYERS + 2.  Points outside CR1, below y = 0 or
+    above MAX_LAYERS are clamped into the border, so every point gets a valid
+    index and no mask is needed.
     """
     we, le = _grid_shape(octree)
-    inv = np.array([1.0 / octree.dx, 1.0 / (octree.dy * y_scale), 1.0 / octree.dz], np.float32)
+    inv = np.array([1.0 / octree.dx, 2.0 / (octree.dy * y_scale), 1.0 / octree.dz], np.float32)
     f = xyz * inv
-    f += np.array([octree.n + 1, 1, octree.n + 1], np.float32)
+    f += np.array([octree.n + 1, 2, octree.n + 1], np.float32)
     np.floor(f, out=f)
     np.maximum(f, np.float32(0), out=f)
-    np.minimum(f, np.array([we - 1, le - 1, we - 1], np.float32), out=f)
-    return (f @ np.array([we * le, 1, le], np.float32)).astype(np.intp)
+    np.minimum(f, np.array([we - 1, 2 * le - 1, we - 1], np.float32), out=f)
+    return (f @ np.array([we * 2 * le, 1, 2 * le], np.float32)).astype(np.intp)
 
 
 def _interior(octree):
@@ -146,32 +162,37 @@ def _select_rank(hist, rank):
     return val, rank - (cum[rows, val] - hist[rows, val])
 
 
-def _median_in_cells(cell, rgb, ncell, tmin, interior):
-    """Counts and key-median colours per cell, in three histogram passes.
+def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
+    """Counts and key-median colours per kept cell, in three histogram passes.
 
-    The key r<<16|g<<8|b orders points lexicographically by (r, g, b): the
-    median's r comes from a 256-bin histogram of r per cell, its g from a
-    histogram of g among the cell's points of that r, its b likewise.
-    Returns (kept cells (m,), counts (m,), median (m, 3) uint8).
+    half: (k,) intp half-cell per point (cell * 2 + upper).  A cell is kept
+    when it is interior, holds >= tmin points and >= tupper of them in its
+    upper half.  The key r<<16|g<<8|b orders points lexicographically by
+    (r, g, b): the median's r comes from a 256-bin histogram of r per cell,
+    its g from a histogram of g among the cell's points of that r, its b
+    likewise.  Returns (kept cells (m,), counts (m,), median (m, 3) uint8,
+    points inside the bounds).
     """
     r = rgb[:, 0]
-    hist = np.bincount(cell * 256 + r, minlength=ncell * 256).reshape(ncell, 256)
-    counts_all = hist.sum(axis=1)
-    kept = np.flatnonzero((counts_all >= tmin) & interior)
+    hist = np.bincount(half * 256 + r, minlength=ncell * 512).reshape(ncell, 2, 256)
+    halves = hist.sum(axis=2)
+    counts_all = halves.sum(axis=1)
+    inside = int(counts_all[interior].sum())
+    kept = np.flatnonzero((counts_all >= tmin) & (halves[:, 1] >= tupper) & interior)
     m = len(kept)
     counts = counts_all[kept]
     median = np.zeros((m, 3), np.uint8)
     if m == 0:
-        return kept, counts, median, int(counts_all[interior].sum())
-    val, rank = _select_rank(hist[kept], counts // 2)
+        return kept, counts, median, inside
+    val, rank = _select_rank(hist[kept].sum(axis=1), counts // 2)
     median[:, 0] = val
-    # Per cell: the chosen value of the previous channel (-1 for cells not kept).
+    # Per half-cell: the chosen red of its cell (-1 for cells not kept).
     want = np.full(ncell, -1, np.int16)
     want[kept] = val
-    sel = np.flatnonzero(want[cell] == r)
+    sel = np.flatnonzero(np.repeat(want, 2)[half] == r)
     lut = np.full(ncell, -1, np.intp)
     lut[kept] = np.arange(m)
-    gid = lut[cell[sel]]
+    gid = np.repeat(lut, 2)[half[sel]]
     for ch in (1, 2):
         c = rgb[sel, ch]
         h = np.bincount(gid * 256 + c, minlength=m * 256).reshape(m, 256)
@@ -180,7 +201,7 @@ def _median_in_cells(cell, rgb, ncell, tmin, interior):
         if ch == 1:
             keep = val[gid] == c
             sel, gid = sel[keep], gid[keep]
-    return kept, counts, median, int(counts_all[interior].sum())
+    return kept, counts, median, inside
 
 
 def qualitative(median, octree):
@@ -210,10 +231,10 @@ def segment_arrays(xyz, rgb, octree=None, y_scale=Y_SCALE, require_inside=True):
     xyz, rgb, dropped = drop_nan(xyz, rgb)
     if len(xyz) == 0:
         raise EmptyCloudError(f"the cloud holds only NaN points ({dropped}): capture again")
-    cell = cell_index(xyz, octree, y_scale)
+    half = cell_index(xyz, octree, y_scale)
     we, le = _grid_shape(octree)
     kept, counts, median, inside = _median_in_cells(
-        cell, rgb, we * we * le, octree.t_minpoints, _interior(octree))
+        half, rgb, we * we * le, octree.t_minpoints, upper_min(octree), _interior(octree))
     if inside == 0 and require_inside:
         raise NotInGridError(
             "no point of the cloud lies inside grid G: calibrate the camera "
@@ -242,6 +263,6 @@ def median_colour(rgb):
     rgb = np.asarray(rgb, np.uint8)
     if len(rgb) == 0:
         raise EmptyCloudError("no points to take a colour from")
-    cell = np.zeros(len(rgb), np.intp)
-    _, _, median, _ = _median_in_cells(cell, rgb, 1, 1, np.ones(1, bool))
+    half = np.ones(len(rgb), np.intp)
+    _, _, median, _ = _median_in_cells(half, rgb, 1, 1, 0, np.ones(1, bool))
     return median[0]

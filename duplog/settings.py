@@ -200,15 +200,15 @@ def _parse_text(rec, f, text):
 # front of the grid centre and 242 mm above the table, tilted 22 degrees down,
 # looking at the grid centre 647 mm away.  ox, oy, oz move the grid origin to
 # (0, 0, 0) and add the push (4.1.2) so that the points of a face fall into
-# its block's own bins: DEFAULT_PUSH mm away from the camera (model z, for
-# the front faces) and DEFAULT_DROP mm down (model y: the top faces and the
-# 4.4 mm studs fall into the block's top bin, the table below y = 0).  In
-# camera axes that is R(tilt)^T (0, -DROP, PUSH); see duplog.calibration.
+# its block's own bins: DEFAULT_PUSH mm away from the camera (model z: the
+# front faces) and DEFAULT_DROP mm down (model y: the top faces, and the
+# table below y = 0).  In camera axes that is R(tilt)^T (0, -DROP, PUSH),
+# about the thesis's 4 mm along the optical axis; see duplog.calibration.
 DEFAULT_TILT = 22.0
 DEFAULT_CAMERA_DISTANCE = 600.0
 DEFAULT_CAMERA_RANGE = DEFAULT_CAMERA_DISTANCE / math.cos(math.radians(DEFAULT_TILT))
 DEFAULT_PUSH = 4.0
-DEFAULT_DROP = 6.0
+DEFAULT_DROP = 1.5
 _C, _S = math.cos(math.radians(DEFAULT_TILT)), math.sin(math.radians(DEFAULT_TILT))
 DEFAULT_OY = round(-DEFAULT_DROP * _C + DEFAULT_PUSH * _S, 2)
 DEFAULT_OZ = round(-DEFAULT_CAMERA_RANGE + DEFAULT_DROP * _S + DEFAULT_PUSH * _C, 2)

@@ -1,0 +1,336 @@
+"""Step I b: model integration, four percepts -> one cloud in octree coordinates (thesis 4.1).
+
+    Pcmb = union over views i of  C_i K R T P_i
+
+for each percept P_i (camera coordinates: mm, x right, y up, z depth):
+
+* points farther than threshold t (camera z) and NaN points are dropped;
+* T adds (ox, oy, oz): the grid origin to (0, 0, 0), plus the push (the
+  offsets of :mod:`duplog.calibration` move faces 4 mm away from the camera
+  and 6 mm down, so that every face and the studs fall into their block's own
+  bins and the table falls below the grid surface);
+* R turns about x by the tilt theta (y' = cos t y - sin t z, z' = sin t y + cos t z);
+  the points below the grid surface (y < 0) are dropped;
+* optionally (``refine``) each view's turn about the vertical axis and its
+  shift along x and z are corrected (see :func:`refine_view`);
+* K multiplies y by ``Y_SCALE = DX / DY`` and pushes z back by omega * y;
+* C_i = grid.view_rotation(alpha_i) turns the view back by its capture angle.
+
+**p1 holds octree coordinates**, as the thesis's: x and z in mm of grid G, y in
+mm times DX / DY, so that a bin is a 15.85 mm cube (step II divides y by
+``dy * Y_SCALE``; :data:`Y_SCALE`).  To get model mm back, divide y by Y_SCALE
+(:func:`to_model_mm`).
+
+The library calls: :func:`align` (one view), :func:`combine` (any subset of
+views, with or without refinement).
+"""
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import EmptyCloudError, MissingViewError, VisionError
+from .grid import DX, DZ, VIEW_ANGLES, VIEWS, view_rotation
+from .segmentation import Y_SCALE, check_cloud
+from .settings import DEFAULT_DROP, DEFAULT_PUSH, CaptureSettings
+
+# Misplacement the refinement searches: turns about y (degrees); shifts are
+# found within half a bin.
+REFINE_MAX_TURN = 8.0
+REFINE_TURN_STEP = 0.25
+
+
+def tilt_rotation(theta_deg):
+    """R of thesis 4.1.2: rotation about x by theta, (3, 3) float64."""
+    t = math.radians(theta_deg)
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def correction_matrix(omega, y_scale=Y_SCALE):
+    """K of thesis 4.1.2: y scaled by DX/DY, z pushed back by omega * y; (3, 3)."""
+    return np.array([[1.0, 0.0, 0.0], [0.0, y_scale, 0.0], [0.0, omega, 1.0]])
+
+
+def yaw_rotation(deg):
+    """Rotation about y by deg, as C_i; (3, 3) float64."""
+    return np.array(view_rotation(deg))
+
+
+def to_model_mm(xyz):
+    """(n, 3) octree coordinates -> (n, 3) float32 model coordinates, mm (y / Y_SCALE)."""
+    out = np.array(xyz, np.float32, copy=True)
+    out[:, 1] /= np.float32(Y_SCALE)
+    return out
+
+
+def to_octree(xyz):
+    """(n, 3) model coordinates, mm -> (n, 3) float32 octree coordinates (y * Y_SCALE)."""
+    out = np.array(xyz, np.float32, copy=True)
+    out[:, 1] *= np.float32(Y_SCALE)
+    return out
+
+
+def level(xyz, rgb, capture, drop_below=True):
+    """T, threshold and R: a percept -> the view's frame levelled on the grid, mm.
+
+    xyz: (n, 3) camera coordinates, mm; rgb: (n, 3) uint8.  Returns (xyz, rgb)
+    float32 in mm before K and C_i (the grid surface at y = 0 after the drop,
+    x right and z away from the camera of this view); NaN points, points
+    beyond the threshold and, with ``drop_below``, points below y = 0 dropped.
+    """
+    xyz, rgb = check_cloud(xyz, rgb, "the percept")
+    z = xyz[:, 2]
+    keep = z <= np.float32(capture.threshold)       # False for NaN too
+    if not keep.all():
+        xyz, rgb = xyz[keep], rgb[keep]
+    r = tilt_rotation(capture.tilt).astype(np.float32)
+    o = np.array([capture.ox, capture.oy, capture.oz], np.float32)
+    q = (xyz + o) @ r.T
+    if drop_below:
+        above = q[:, 1] >= 0
+        if not above.all():
+            q, rgb = q[above], rgb[above]
+    return q, rgb
+
+
+def finish(q, capture, view, turn=0.0, shift=(0.0, 0.0)):
+    """K and C_i (after an optional refinement turn and shift): levelled mm -> octree coordinates."""
+    m = correction_matrix(capture.omega)
+    if turn:
+        m = m @ yaw_rotation(turn)
+    m = yaw_rotation(VIEW_ANGLES[view]) @ m
+    out = q @ m.T.astype(np.float32)
+    if shift[0] or shift[1]:
+        c = yaw_rotation(VIEW_ANGLES[view])
+        out += (c @ np.array([shift[0], 0.0, shift[1]])).astype(np.float32)
+    return out
+
+
+def align(xyz, rgb, capture, view):
+    """One percept -> (xyz, rgb) in octree coordinates, float32 / uint8 (no refinement)."""
+    _check_view(view)
+    q, rgb = level(xyz, rgb, capture)
+    return finish(q, capture, view), rgb
+
+
+def _check_view(view):
+    if view not in VIEW_ANGLES:
+        raise VisionError(f"unknown view {view!r}: use one of {', '.join(VIEWS)}")
+
+
+@dataclass(frozen=True)
+class Correction:
+    """A view's refinement: turn about y (degrees) and shift (mm, the view's x and z)."""
+
+    turn: float = 0.0
+    sx: float = 0.0
+    sz: float = 0.0
+
+
+def combine(views, capture=None, refine=True, corrections=None):
+    """Model integration: percepts of any subset of views -> one cloud (xyz, rgb).
+
+    views: dict view name ('f', 'l', 'b', 'r') -> (xyz (n, 3) camera mm, rgb
+    (n, 3) uint8); capture: CaptureSettings (f1).  With ``refine`` each view's
+    turn and shift are corrected (:func:`refine_views`); a dict passed as
+    ``corrections`` receives the Correction used per view.  Returns xyz
+    (N, 3) float32 octree coordinates and rgb (N, 3) uint8.
+
+    A missing or empty view raises MissingViewError; a view whose points all
+    fall beyond the threshold or below the grid surface raises VisionError.
+    """
+    capture = capture or CaptureSettings()
+    if not views:
+        raise MissingViewError("no views to combine: capture f, l, b and r first (fnect)")
+    levelled = {}
+    for v in VIEWS:
+        if v not in views:
+            continue
+        xyz, rgb = views[v]
+        if xyz is None or len(xyz) == 0:
+            raise MissingViewError(f"view {v} is empty: capture it (fnect) or leave it out")
+        try:
+            q, c = level(xyz, rgb, capture)
+        except EmptyCloudError:
+            raise MissingViewError(f"view {v} is empty: capture it (fnect) or leave it out") from None
+        if len(q) == 0:
+            raise VisionError(
+                f"no point of view {v} lies above the grid surface within the threshold: "
+                f"calibrate the camera (tools/calibrate) or raise threshold in f1")
+        levelled[v] = (q, c)
+    for v in views:
+        _check_view(v)
+    fixes = refine_views(levelled, capture) if refine else {}
+    parts, cols = [], []
+    for v, (q, c) in levelled.items():
+        fx = fixes.get(v, Correction())
+        if corrections is not None:
+            corrections[v] = fx
+        parts.append(finish(q, capture, v, fx.turn, (fx.sx, fx.sz)))
+        cols.append(c)
+    return np.concatenate(parts), np.concatenate(cols)
+
+
+# --- refinement -------------------------------------------------------------
+#
+# A user turns the assembly by hand between captures and may leave it a few
+# degrees or millimetres off (thesis 8.1.1).  Each view is corrected against
+# grid G itself, so that any subset of views (even one) can be refined and a
+# misplaced first view is corrected as well as the others:
+#
+# * turn: every face of an assembly is parallel to x or z (CR2, CR3), so the
+#   turn of a view is the one that lines its points up: the turn maximising
+#   the peakedness (sum of squared counts) of the histograms of x and of z of
+#   the points above the grid surface;
+# * shift: the studs of every block stand on the bin centres (x, z) =
+#   ((k + 1/2) DX, (j + 1/2) DZ), and their tops (4.4 mm above a top face) are
+#   seen, whole and undistorted, from every view.  The circular mean of the
+#   stud-top points' x and z modulo a bin gives the view's offset from the
+#   lattice, within half a bin (+-7.9 mm).  Points of vertical faces at the
+#   same height are told apart by the column they stand in: a face stacks
+#   many points on one (x, z) spot, a stud top only one or two.
+#
+# The designed push (settings.DEFAULT_PUSH, DEFAULT_DROP) is taken off first.
+
+STUD_TOP = 4.4                     # mm, stud tops above a block's top face
+BLOCK_HEIGHT = 19.2                # mm
+
+
+def _above_table(q, limit=60000):
+    """Points above the grid surface by more than 3 mm (not the table), subsampled."""
+    sel = q[q[:, 1] > 3.0]
+    if len(sel) > limit:
+        sel = sel[::len(sel) // limit + 1]
+    return sel
+
+
+def _peakedness(x, z, bin_mm=1.0):
+    lo = -200.0
+    nb = int(400 / bin_mm)
+    hx = np.bincount(np.clip(((x - lo) / bin_mm).astype(np.intp), 0, nb - 1), minlength=nb)
+    hz = np.bincount(np.clip(((z - lo) / bin_mm).astype(np.intp), 0, nb - 1), minlength=nb)
+    return float((hx.astype(np.float64) ** 2).sum() + (hz.astype(np.float64) ** 2).sum())
+
+
+def estimate_turn(q):
+    """The turn about y (degrees) that lines a levelled view's points up with x and z.
+
+    q: (n, 3) levelled points (mm).  Searches +-REFINE_MAX_TURN in steps of
+    REFINE_TURN_STEP, then refines by a parabola through the best three.
+    Returns 0 for fewer than 200 points above the grid surface.
+    """
+    p = _above_table(q, 20000)
+    if len(p) < 200:
+        return 0.0
+    angles = np.arange(-REFINE_MAX_TURN, REFINE_MAX_TURN + 1e-9, REFINE_TURN_STEP)
+    scores = []
+    for a in angles:
+        t = math.radians(a)
+        c, s = math.cos(t), math.sin(t)
+        scores.append(_peakedness(c * p[:, 0] + s * p[:, 2], -s * p[:, 0] + c * p[:, 2]))
+    scores = np.array(scores)
+    k = int(np.argmax(scores))
+    best = angles[k]
+    if 0 < k < len(angles) - 1:
+        y0, y1, y2 = scores[k - 1], scores[k], scores[k + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            best += 0.5 * (y0 - y2) / den * REFINE_TURN_STEP
+    return float(best)
+
+
+def column_counts(p):
+    """(n,) per point, how many points share its spot on a 1 mm raster of (x, z).
+
+    A vertical face stacks its points on few spots (many per spot); a
+    horizontal surface spreads them (one or two per spot).
+    """
+    ix = np.floor(p[:, 0]).astype(np.int64)
+    iz = np.floor(p[:, 2]).astype(np.int64)
+    key = (ix + 4096) * 8192 + (iz + 4096)
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    return cnt[inv]
+
+
+def front_faces(p, min_column=8):
+    """The points of p (levelled, push taken off) on vertical faces: (k, 3)."""
+    return p[(p[:, 1] > 3.0) & (column_counts(p) >= min_column)]
+
+
+def stud_tops(p, camera, below=0.4, above=1.5, max_column=4):
+    """The points of p that lie on stud tops, snapped onto the stud-top plane: (k, 3).
+
+    p: (n, 3) levelled points with the push taken off (mm); camera: (3,) the
+    camera centre in the same frame.  A point from ``below`` under to ``above``
+    over a stud-top height is moved along its ray onto that height: depth
+    noise runs along the ray, so the snapped (x, z) no longer depend on it
+    and the lopsided window cannot bias them; the window keeps out the studs'
+    sides (all on the side facing the camera), which snapping would pull
+    towards it.
+    """
+    y = p[:, 1]
+    layer = np.rint((y - STUD_TOP) / BLOCK_HEIGHT)
+    top = layer * BLOCK_HEIGHT + STUD_TOP
+    near = (y - top > -below) & (y - top < above) & (layer >= 1)
+    if not near.any():
+        return p[:0]
+    sel = near & (column_counts(p) <= max_column)
+    q = p[sel].astype(np.float64)
+    c = np.asarray(camera, np.float64)
+    t = (top[sel] - c[1]) / (q[:, 1] - c[1])
+    return c + t[:, None] * (q - c)
+
+
+def lattice_offset(values, period, phase=0.0):
+    """Circular mean of values modulo period, as an offset from ``phase`` (a
+    fraction of the period) within +-period/2; None for no values."""
+    if len(values) == 0:
+        return None
+    ang = 2 * np.pi * (np.asarray(values, np.float64) / period - phase)
+    mean = math.atan2(float(np.sin(ang).mean()), float(np.cos(ang).mean()))
+    return mean / (2 * math.pi) * period
+
+
+def estimate_shift(studs, faces, min_points=40):
+    """The shift (sx, sz) mm that puts a view on the lattice of grid G.
+
+    studs: (k, 3) stud-top points (their centres belong on bin centres);
+    faces: (j, 3) points of the faces facing the camera (on bin boundaries
+    in z).  x comes from the studs; z from the faces when there are at
+    least 5 * min_points of them (their depth sampling is much finer than
+    the stud tops', seen at a slant), else from the studs.  Within +-DX/2;
+    0 where there is too little to go on.
+    """
+    sx = sz = 0.0
+    if len(studs) >= min_points:
+        sx = -lattice_offset(studs[:, 0], DX, 0.5)
+        sz = -lattice_offset(studs[:, 2], DZ, 0.5)
+    if len(faces) >= 5 * min_points:
+        sz = -lattice_offset(faces[:, 2], DZ, 0.0)
+    return sx, sz
+
+
+def refine_view(q, capture):
+    """The Correction (turn, shift) that lines one levelled view up with grid G.
+
+    q: (n, 3) levelled points of the view (mm, offsets and push applied);
+    capture: the CaptureSettings that levelled it (for the camera centre).
+    """
+    turn = estimate_turn(q)
+    unpush = np.array([0.0, DEFAULT_DROP, -DEFAULT_PUSH])
+    cam = tilt_rotation(capture.tilt) @ np.array([capture.ox, capture.oy, capture.oz]) + unpush
+    p = _above_table(q) + unpush.astype(np.float32)
+    if turn:
+        yaw = yaw_rotation(turn)
+        p = p @ yaw.T.astype(np.float32)
+        cam = yaw @ cam
+    sx, sz = estimate_shift(stud_tops(p, cam), front_faces(p))
+    return Correction(turn, sx, sz)
+
+
+def refine_views(levelled, capture):
+    """Per view, the Correction of :func:`refine_view`; levelled: view -> (q, rgb)."""
+    return {v: refine_view(q, capture) for v, (q, _) in levelled.items()}
