@@ -1,0 +1,232 @@
+"""The simulator's triangle scenes: Duplo bricks of an assembly, the grid surface, the table.
+
+Two open3d ``RaycastingScene`` objects make up what a simulated Kinect sees:
+
+* :class:`AssemblyScene`: the bricks of an assembly representation in model
+  coordinates (mm; origin the centre of the grid surface's top, y up), built
+  once per assembly.  The simulator moves the rays, not the bricks, for each
+  view (turn of the assembly and its misplacement).
+* :class:`EnvironmentScene`: the grid surface (a thin plate whose top is
+  y = 0) and the table around it, fixed in world coordinates.  Both are
+  square and centred, so they look the same from every capture orientation.
+
+Bricks are the real LDraw meshes (``/work/shared/ldraw``: parts 3437 and 3011,
+studs included, CC BY 4.0) scaled from LDraw's 32 mm to Duplo's 31.7 mm per two
+studs along x and z (2 * grid.DX); heights are already true (19.2 mm, studs to
+23.6 mm).  A block (duplog.representation.Block) at lowest bin (x, z) and layer
+y occupies ``[x DX, (x + w) DX] x [2 y DY, 2 y DY + 19.2] x [z DZ, (z + d) DZ]``.
+"""
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import FileFormatError
+from ..grid import BINS_PER_LAYER, BLOCK_SIZES, DX, DY, DZ, N
+
+LDRAW_DIR = os.environ.get("DUPLOG_LDRAW", "/work/shared/ldraw")
+LDRAW_PITCH = 32.0          # mm per two studs in LDraw
+LDRAW_FILES = {"2x2": "duplo-3437.ply", "2x4": "duplo-3011.ply"}
+
+# Grid surface: a plate one bin wider than grid G on every side; table around it.
+PLATE_THICKNESS = 1.5       # mm; its top is model y = 0
+PLATE_HALF = (N + 1) * DX   # mm, half the plate's side
+TABLE_HALF = (700.0, 700.0)  # mm, half the table's size along x and z (the Kinect's box on it)
+GRID_LINE_WIDTH = 0.8       # mm, printed bin lines on the plate
+
+# Material ids of the environment (the blocks' materials are their index).
+MAT_TABLE = -1
+MAT_PLATE = -2
+MAT_LINE = -3
+MAT_NONE = -4
+
+
+def _read_ply(path):
+    """(vertices (n, 3) float64, triangles (m, 3) int) from a binary/ascii PLY via open3d."""
+    import open3d as o3d
+    if not os.path.exists(path):
+        raise FileFormatError(
+            f"brick mesh {path} is missing: set DUPLOG_LDRAW to the folder holding "
+            f"{', '.join(LDRAW_FILES.values())}")
+    mesh = o3d.io.read_triangle_mesh(path)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    t = np.asarray(mesh.triangles, dtype=np.int64)
+    if len(v) == 0 or len(t) == 0:
+        raise FileFormatError(f"brick mesh {path} holds no triangles")
+    return v, t
+
+
+@lru_cache(maxsize=None)
+def brick_mesh(kind):
+    """The brick of a block kind, centred on x and z, bottom at y = 0, true Duplo size.
+
+    Returns (vertices (n, 3) float32 mm, triangles (m, 3) uint32); d42 has its
+    long side along x, d24 along z.  Cached; treat the arrays as read-only.
+    """
+    w, d = BLOCK_SIZES[kind]
+    brick = "2x2" if (w, d) == (2, 2) else "2x4"
+    v, t = _read_ply(os.path.join(LDRAW_DIR, LDRAW_FILES[brick]))
+    s = 2 * DX / LDRAW_PITCH
+    v = v * np.array([s, 1.0, s])
+    if (w, d) == (2, 4):                     # turn the 2x4 (long along x) to lie along z
+        v = np.stack([v[:, 2], v[:, 1], -v[:, 0]], axis=1)   # a proper rotation: winding kept
+    v = v.astype(np.float32)
+    v.setflags(write=False)
+    t = np.ascontiguousarray(t, dtype=np.uint32)
+    t.setflags(write=False)
+    return v, t
+
+
+def block_origin(block):
+    """Model position (mm) of the centre of a block's bottom face: (3,) float64."""
+    w, d = block.size
+    return np.array([(block.x + w / 2) * DX, block.y * BINS_PER_LAYER * DY,
+                     (block.z + d / 2) * DZ])
+
+
+def block_vertices(block):
+    """(n, 3) float32 mm, the block's brick mesh placed in model coordinates."""
+    v, _ = brick_mesh(block.kind)
+    return (v + block_origin(block).astype(np.float32)).astype(np.float32)
+
+
+def _tensor(a):
+    import open3d as o3d
+    return o3d.core.Tensor(np.ascontiguousarray(a))
+
+
+@dataclass
+class Hits:
+    """First hits of a bundle of rays (any leading shape S).
+
+    t: S float32, distance in units of the ray direction's length (inf: none);
+    material: S int32 (block index >= 0, or MAT_*); normal: S + (3,) float32,
+    unit, in the frame of the rays (not oriented: may face away from the ray).
+    """
+
+    t: np.ndarray
+    material: np.ndarray
+    normal: np.ndarray
+
+
+class _Scene:
+    """An open3d RaycastingScene with one material per geometry."""
+
+    def __init__(self):
+        import open3d as o3d
+        self._o3d = o3d
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self._materials = []
+
+    def add(self, vertices, triangles, material):
+        gid = self.scene.add_triangles(_tensor(np.asarray(vertices, np.float32)),
+                                       _tensor(np.asarray(triangles, np.uint32)))
+        assert gid == len(self._materials)
+        self._materials.append(material)
+
+    @property
+    def empty(self):
+        return not self._materials
+
+    def cast(self, origins, directions):
+        """First hits of rays (S + (3,) origins and directions, float32) -> Hits."""
+        shape = directions.shape[:-1]
+        if self.empty:
+            return Hits(np.full(shape, np.inf, np.float32), np.full(shape, MAT_NONE, np.int32),
+                        np.zeros(shape + (3,), np.float32))
+        rays = np.empty(shape + (6,), np.float32)
+        rays[..., :3] = origins
+        rays[..., 3:] = directions
+        ans = self.scene.cast_rays(_tensor(rays))
+        t = ans["t_hit"].numpy()
+        gid = ans["geometry_ids"].numpy()
+        mats = np.append(np.asarray(self._materials, np.int32), MAT_NONE)
+        hit = np.isfinite(t)
+        mat = mats[np.where(hit, gid, len(self._materials)).astype(np.intp)]
+        return Hits(t, mat, ans["primitive_normals"].numpy())
+
+    def occluded(self, origins, directions, tfar):
+        """(n,) bool: does anything lie on the rays between t = 0 and tfar (units of the direction)?"""
+        n = len(directions)
+        if self.empty or n == 0:
+            return np.zeros(n, bool)
+        rays = np.empty((n, 6), np.float32)
+        rays[:, :3] = origins
+        rays[:, 3:] = directions
+        return self.scene.test_occlusions(_tensor(rays), tnear=0.0, tfar=float(tfar)).numpy()
+
+
+class AssemblyScene(_Scene):
+    """The bricks of an assembly in model coordinates; material i = block i.
+
+    blocks: a sequence of duplog.representation.Block.
+    """
+
+    def __init__(self, blocks):
+        super().__init__()
+        self.blocks = tuple(blocks)
+        for i, b in enumerate(self.blocks):
+            _, tri = brick_mesh(b.kind)
+            self.add(block_vertices(b), tri, i)
+        if self.blocks:
+            pts = np.concatenate([block_vertices(b) for b in self.blocks])
+            self.bounds = (pts.min(axis=0), pts.max(axis=0))
+        else:
+            self.bounds = None
+
+    def corners(self):
+        """(8, 3) float64 corners of the bricks' bounding box, model mm; None if no bricks."""
+        if self.bounds is None:
+            return None
+        lo, hi = self.bounds
+        return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
+                         for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.float64)
+
+
+class EnvironmentScene:
+    """The grid surface plate (top at y = 0) and the table (top at y = -PLATE_THICKNESS), world mm.
+
+    Both are flat and horizontal, so rays meet them analytically (much faster
+    than ray casting a mesh); the plate's 1.5 mm rim is left out, and nothing
+    here occludes anything (flat surfaces under everything else).
+    """
+
+    def cast(self, origin, directions):
+        """First hits of rays from one origin ((3,) mm) along S + (3,) directions -> Hits."""
+        o = np.asarray(origin, np.float32)
+        d = directions
+        dy = d[..., 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_plate = (np.float32(0.0) - o[1]) / dy
+            t_table = (np.float32(-PLATE_THICKNESS) - o[1]) / dy
+        xp = o[0] + t_plate * d[..., 0]
+        zp = o[2] + t_plate * d[..., 2]
+        on_plate = (t_plate > 0) & (np.abs(xp) <= PLATE_HALF) & (np.abs(zp) <= PLATE_HALF)
+        xt = o[0] + t_table * d[..., 0]
+        zt = o[2] + t_table * d[..., 2]
+        on_table = (t_table > 0) & (np.abs(xt) <= TABLE_HALF[0]) & (np.abs(zt) <= TABLE_HALF[1]) \
+            & ~on_plate
+        t = np.where(on_plate, t_plate, np.where(on_table, t_table, np.float32(np.inf)))
+        mat = np.where(on_plate, MAT_PLATE, np.where(on_table, MAT_TABLE, MAT_NONE)).astype(np.int32)
+        normal = np.zeros(d.shape, np.float32)
+        normal[..., 1] = 1.0
+        return Hits(t.astype(np.float32), mat, normal)
+
+
+def plate_material(points, material):
+    """Mark printed grid lines: where ``material`` is MAT_PLATE and the point (S + (3,),
+    world mm) lies on the plate's top within GRID_LINE_WIDTH / 2 of a bin line."""
+    idx = np.flatnonzero(material == MAT_PLATE)
+    if len(idx) == 0:
+        return material
+    p = points.reshape(-1, 3)[idx]
+    half = GRID_LINE_WIDTH / 2
+    fx = np.abs(p[:, 0] / DX - np.rint(p[:, 0] / DX)) * DX
+    fz = np.abs(p[:, 2] / DZ - np.rint(p[:, 2] / DZ)) * DZ
+    inside = (np.abs(p[:, 0]) <= N * DX + half) & (np.abs(p[:, 2]) <= N * DZ + half)
+    line = (p[:, 1] > -0.5) & inside & ((fx < half) | (fz < half))
+    out = material.astype(np.int32).copy()
+    out.reshape(-1)[idx[line]] = MAT_LINE
+    return out

@@ -1,0 +1,660 @@
+"""A faithful Kinect v1 simulator: assembly representation -> RGB-D frames (issue 3).
+
+The set-up is the thesis's (figure 6.1) with our default measures
+(settings.py): the Kinect 600 mm in front of the grid centre, tilted 22 deg
+down, looking at the grid centre 647.1 mm away.  World coordinates are mm with
+the origin at the centre of the grid surface's top, x right, y up, z away from
+the camera; a camera point p_cam (our camera axes) lies at
+``p_world = R(tilt) (p_cam + o)``, so the true capture settings are
+(tilt, ox, oy, oz) = (tilt, o + (0, 0, push)).  View i renders the assembly
+turned by alpha_i (world = C_i^T model, grid.view_rotation), plus a small
+misplacement per view (the user turns the assembly by hand).
+
+The Kinect model (duplog.kinect.camera for intrinsics and the disparity fit):
+
+* depth: one ray per depth pixel (with sub-pixel jitter: lateral noise),
+  first hit by open3d ray casting; camera z -> raw 11-bit disparity through
+  Burrus's fit, with Gaussian noise added in disparity and rounded
+  (quantisation).  The noise's standard deviation in depth is
+  ``sigma_z = noise * (1.45 mm * (z / 650 mm)^2 + 0.1 mm / sqrt(z / 1 m) *
+  theta^2 / (pi/2 - theta)^2)`` with theta the incidence angle (capped at 70
+  deg): the quadratic law of Khoshelham & Oude Elberink (2012), about 1.45 mm
+  at 0.65 m, plus the incidence term of Nguyen, Izadi & Lovell (2012).
+* missing pixels (NO_DATA = 2047): points not lit by the IR projector (75 mm
+  to the camera's left, on the RGB camera's side: a second ray cast from the
+  projector; the shadow band falls right of near edges in the image), grazing
+  incidence at the camera or the projector, random dropout, and depth outside
+  450 mm .. 4 m.
+* colour: rendered from the RGB camera's own pose (camera.DEPTH_TO_RGB_MM,
+  camera.RGB intrinsics), so camera.register_colour maps it back; Lambertian
+  shading from a directional light with ambient light and cast shadows, the
+  light's colour temperature partly removed by the camera's white balance,
+  per-block colour variation, per-view light variation, a slight demosaicing
+  blur and sensor noise.
+
+Everything random is drawn from numpy generators seeded by (options.seed,
+purpose, view, frame): the same options give identical frames.
+"""
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import FileFormatError, UsageError, ValidationError
+from ..grid import VIEW_ANGLES, VIEWS, view_rotation
+from ..settings import (DEFAULT_CAMERA_DISTANCE, DEFAULT_PUSH, DEFAULT_TILT, CaptureSettings,
+                        Record, _f)
+from . import camera
+from .camera import DEPTH, DEPTH_TO_RGB_MM, HEIGHT, NO_DATA, RAW_A, RAW_B, RAW_MAX_VALID, RGB, WIDTH
+from .scene import MAT_LINE, MAT_NONE, MAT_PLATE, MAT_TABLE, AssemblyScene, EnvironmentScene, \
+    plate_material
+
+MIN_RANGE = 450.0           # mm: nearer, the Kinect v1 sees no dot pattern
+MAX_RANGE = 4000.0          # mm
+SIGMA_AT_650 = 1.45         # mm, random depth error at 0.65 m (Khoshelham & Oude Elberink)
+PROJECTOR_MM = np.array([-camera.PROJECTOR_BASELINE_MM, 0.0, 0.0])  # in depth-camera axes
+ACCEL_COUNTS_PER_G = 819
+GRAZING_RAMP = 8.0          # deg: depth loss rises from grazing - ramp to grazing
+SHADOW_LIGHT = 0.25         # share of direct light left in a cast shadow (soft room light)
+BACKGROUND = (0.04, 0.04, 0.045)   # linear RGB of what lies beyond the table
+
+# Albedo (sRGB, as a camera sees them under neutral light) of the Duplo colours and the set.
+BRICK_SRGB = {"r": (205, 32, 28), "g": (32, 140, 68), "b": (18, 82, 182), "y": (238, 200, 42)}
+TABLE_SRGB = (168, 158, 142)
+PLATE_SRGB = (120, 120, 116)
+LINE_SRGB = (62, 62, 60)
+
+# Seed purposes (the second word of every SeedSequence).
+_POSE, _COLOURS, _PLACE, _FRAME, _FIELD = 1, 2, 3, 4, 5
+_FIELD_PAD = 61             # the noise field is this much larger than a frame
+
+
+# ---------------------------------------------------------------------------
+# options
+
+@dataclass(frozen=True)
+class SimOptions(Record):
+    """How hard the simulator makes it: noise, light, pose jitter, misplacement.
+
+    The defaults model a real Kinect v1 in a room; presets "clean", "default"
+    and "hard" (SimOptions.preset) span the range.  Validated like the
+    settings records (ranges in each field's metadata, set_text("noise=2")).
+    """
+
+    TYPE = "simulator"
+
+    seed: int = _f(0, "", 0, 2 ** 31 - 1, "seed of every random draw")
+    noise: float = _f(1.0, "", 0.0, 20.0, "scale of the random depth error (1 = Kinect v1)")
+    edge_jitter: float = _f(0.3, "px", 0.0, 5.0, "lateral noise: sub-pixel jitter of depth rays")
+    dropout: float = _f(0.003, "", 0.0, 0.9, "share of depth pixels lost at random")
+    grazing: float = _f(82.0, "deg", 30.0, 90.0, "incidence angle beyond which depth is lost")
+    shadows: bool = _f(True, doc="IR projector shadows beside near edges")
+    light: float = _f(1.0, "", 0.05, 5.0, "light level (1 = a lit room)")
+    light_jitter: float = _f(0.03, "", 0.0, 1.0, "relative change of the light level per view")
+    ambient: float = _f(0.35, "", 0.0, 1.0, "share of light that comes from everywhere")
+    light_azimuth: float = _f(-30.0, "deg", -180.0, 180.0, "light direction, 0 = from the camera's side")
+    light_elevation: float = _f(55.0, "deg", 5.0, 90.0, "light height above the table")
+    cast_shadows: bool = _f(True, doc="bricks cast shadows of the light")
+    colour_temperature: float = _f(4500.0, "K", 2000.0, 12000.0, "colour of the light")
+    white_balance: float = _f(0.7, "", 0.0, 1.0, "share of the light's tint the camera removes")
+    colour_variation: float = _f(0.04, "", 0.0, 0.5, "per-block colour variation (log scale)")
+    rgb_noise: float = _f(2.0, "levels", 0.0, 60.0, "RGB sensor noise, standard deviation")
+    tilt_jitter: float = _f(0.3, "deg", 0.0, 10.0, "camera tilt error (standard deviation)")
+    position_jitter: float = _f(2.0, "mm", 0.0, 50.0, "camera position error per axis")
+    misplacement: float = _f(1.5, "mm", 0.0, 20.0, "assembly misplacement per view and axis")
+    rotation: float = _f(0.8, "deg", 0.0, 15.0, "assembly rotation error per view")
+
+    @classmethod
+    def preset(cls, name="default", **changes):
+        """Options of a named preset ("clean", "default", "hard"), some fields changed."""
+        if name not in PRESETS:
+            raise ValidationError(
+                f"unknown simulator preset {name!r}: use one of {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[name], **changes})
+
+    # -- the true pose -----------------------------------------------------
+    def camera_pose(self):
+        """The simulated Kinect's pose (jitter included): a CameraPose."""
+        rng = _rng(self.seed, _POSE)
+        dt, dp = _clipped_normal(rng, 1), _clipped_normal(rng, 3)
+        tilt = DEFAULT_TILT + self.tilt_jitter * float(dt[0])
+        t = math.radians(DEFAULT_TILT)
+        nominal = np.array([0.0, DEFAULT_CAMERA_DISTANCE * math.tan(t), -DEFAULT_CAMERA_DISTANCE])
+        return CameraPose(tilt, tuple(nominal + self.position_jitter * dp))
+
+    def true_capture_settings(self, push=DEFAULT_PUSH, **fields):
+        """The CaptureSettings (tilt, ox, oy, oz) that align this simulator's percepts.
+
+        oz includes ``push`` (the thesis's push away from the camera, 4.1.2), as
+        the default CaptureSettings do; other fields may be given.
+        """
+        pose = self.camera_pose()
+        ox, oy, oz = pose.offsets()
+        return CaptureSettings(tilt=round(pose.tilt, 6), ox=round(ox, 4), oy=round(oy, 4),
+                               oz=round(oz + push, 4), **fields)
+
+    def assembly_pose(self, view):
+        """Misplacement of the assembly in view ``view``: (dx mm, dz mm, rotation deg)."""
+        rng = _rng(self.seed, _PLACE, _view_index(view))
+        d = _clipped_normal(rng, 3)
+        return (self.misplacement * float(d[0]), self.misplacement * float(d[1]),
+                self.rotation * float(d[2]))
+
+
+PRESETS = {
+    "clean": dict(noise=0.0, edge_jitter=0.0, dropout=0.0, light_jitter=0.0,
+                  colour_variation=0.0, rgb_noise=0.0, tilt_jitter=0.0, position_jitter=0.0,
+                  misplacement=0.0, rotation=0.0, colour_temperature=6500.0),
+    "default": {},
+    "hard": dict(noise=1.6, edge_jitter=0.6, dropout=0.02, light=0.55, light_jitter=0.1,
+                 colour_temperature=3000.0, white_balance=0.5, colour_variation=0.08,
+                 rgb_noise=5.0, tilt_jitter=1.0, position_jitter=5.0, misplacement=4.0,
+                 rotation=2.5),
+}
+
+
+def _rng(seed, *words):
+    return np.random.default_rng(np.random.SeedSequence([int(seed), *words]))
+
+
+def _clipped_normal(rng, n):
+    """n standard normal draws clipped to +-3 (no absurd outliers)."""
+    return np.clip(rng.standard_normal(n), -3.0, 3.0)
+
+
+def _view_index(view):
+    if view not in VIEW_ANGLES:
+        raise ValidationError(f"unknown view {view!r}: use one of {', '.join(VIEWS)}")
+    return VIEWS.index(view)
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """A Kinect pose: tilt (deg, positive looking down) and the depth camera's position (world mm)."""
+
+    tilt: float
+    position: tuple
+
+    def rotation(self):
+        """(3, 3) float64 R(tilt): camera axes -> world axes (thesis 4.1.2's R)."""
+        t = math.radians(self.tilt)
+        c, s = math.cos(t), math.sin(t)
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+    def offsets(self):
+        """(ox, oy, oz): p_world = R (p_cam + o), without the push."""
+        return tuple(float(v) for v in self.rotation().T @ np.asarray(self.position))
+
+    def to_world(self, p_cam):
+        """(n, 3) camera points (mm) -> (n, 3) world points (mm)."""
+        return np.asarray(p_cam) @ self.rotation().T + np.asarray(self.position)
+
+    def to_camera(self, p_world):
+        """(n, 3) world points (mm) -> (n, 3) camera points (mm)."""
+        return (np.asarray(p_world) - np.asarray(self.position)) @ self.rotation()
+
+
+def accel_counts(tilt_deg):
+    """Accelerometer counts (x, y, z) of a Kinect tilted ``tilt_deg`` down, at rest.
+
+    In our camera axes (x right, y up, z forward), the specific force (up,
+    819 counts per g): (0, cos t, -sin t) * 819.
+    """
+    t = math.radians(tilt_deg)
+    return (0, int(round(ACCEL_COUNTS_PER_G * math.cos(t))),
+            int(round(-ACCEL_COUNTS_PER_G * math.sin(t))))
+
+
+# ---------------------------------------------------------------------------
+# colour helpers
+
+def _srgb_to_linear(c):
+    c = np.asarray(c, np.float64) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb8(c):
+    """(..., 3) linear RGB -> (..., 3) float sRGB levels 0..255 (not rounded)."""
+    c = np.clip(c, 0.0, 1.0)
+    return 255.0 * np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+
+
+# Approximate relative linear RGB of a black body of temperature T (our fit, G = 1 at 6500 K).
+_TEMPS = np.array([2000, 2500, 3000, 4000, 5000, 6500, 8000, 10000, 12000], np.float64)
+_TINTS = np.array([[1.00, 0.52, 0.18], [1.00, 0.62, 0.30], [1.00, 0.70, 0.42],
+                   [1.00, 0.82, 0.64], [1.00, 0.91, 0.82], [1.00, 1.00, 1.00],
+                   [0.90, 0.95, 1.00], [0.82, 0.90, 1.00], [0.78, 0.87, 1.00]])
+
+
+def light_tint(temperature, white_balance):
+    """(3,) linear RGB multipliers of light of ``temperature`` K after white balance, luminance 1."""
+    x = 1.0 / np.asarray(_TEMPS)
+    tint = np.array([np.interp(1.0 / temperature, x[::-1], _TINTS[::-1, k]) for k in range(3)])
+    tint = tint ** (1.0 - white_balance)
+    return tint / (0.2126 * tint[0] + 0.7152 * tint[1] + 0.0722 * tint[2])
+
+
+_LUT_N = 4096
+_SRGB_LUT = _linear_to_srgb8(np.linspace(0.0, 1.0, _LUT_N)).astype(np.float32)
+
+
+def _blur121(img):
+    """A [1, 2, 1] / 4 blur in x and y (the demosaicing's softness); (H, W, 3) float."""
+    out = img * np.float32(0.5)
+    out[:, 1:] += img[:, :-1] * np.float32(0.25)
+    out[:, :-1] += img[:, 1:] * np.float32(0.25)
+    out[:, 0] += img[:, 0] * np.float32(0.25)
+    out[:, -1] += img[:, -1] * np.float32(0.25)
+    res = out * np.float32(0.5)
+    res[1:] += out[:-1] * np.float32(0.25)
+    res[:-1] += out[1:] * np.float32(0.25)
+    res[0] += out[0] * np.float32(0.25)
+    res[-1] += out[-1] * np.float32(0.25)
+    return res
+
+
+_ENV = None
+
+
+def _environment():
+    global _ENV
+    if _ENV is None:
+        _ENV = EnvironmentScene()
+    return _ENV
+
+
+# ---------------------------------------------------------------------------
+# the simulator
+
+class Simulator:
+    """A simulated Kinect v1 looking at one assembly: build once, render views and frames.
+
+    blocks: sequence of duplog.representation.Block (model coordinates: grid G);
+    options: SimOptions; pose: a CameraPose to use instead of options.camera_pose()
+    (e.g. a camera straight above the grid, for tests).
+    """
+
+    def __init__(self, blocks, options=None, pose=None):
+        self.options = SimOptions() if options is None else options
+        if not isinstance(self.options, SimOptions):
+            raise ValidationError("simulator options must be a SimOptions record")
+        self.blocks = tuple(blocks)
+        self.scene = AssemblyScene(self.blocks)
+        self.env = _environment()
+        self.pose = self.options.camera_pose() if pose is None else pose
+        self._albedo = self._albedo_table()
+        o = self.options
+        el, az = math.radians(o.light_elevation), math.radians(o.light_azimuth)
+        # direction towards the light; azimuth 0 = from the camera's side (-z), positive = right
+        self.light_dir = np.array([math.cos(el) * math.sin(az), math.sin(el),
+                                   -math.cos(el) * math.cos(az)])
+        front = max(0.2, float(-self.light_dir[2]))     # a front face's n . l
+        self._gain = 1.0 / (o.ambient + (1.0 - o.ambient) * front)
+        self._tint = light_tint(o.colour_temperature, o.white_balance)
+        self._rgb_dirs = None
+        self._field = None
+
+    # -- geometry ----------------------------------------------------------
+    def assembly_transform(self, view, placement=True):
+        """(M (3, 3), m (3,)): world = M model + m for view ``view`` (misplacement if placement)."""
+        _view_index(view)
+        ci = np.array(view_rotation(VIEW_ANGLES[view]))
+        dx, dz, beta = self.options.assembly_pose(view) if placement else (0.0, 0.0, 0.0)
+        rb = np.array(view_rotation(beta))
+        return rb.T @ ci.T, np.array([dx, 0.0, dz])
+
+    def _world_corners(self, transform):
+        """(8, 3) world corners of the assembly's bounding box, or None."""
+        corners = self.scene.corners()
+        if corners is None:
+            return None
+        M, m = transform
+        return corners @ M.T + m
+
+    def _pixel_rect(self, corners_w, eye_cam, intr, margin=3):
+        """Pixel rectangle (v0, v1, u0, u1) that holds the box seen from ``eye_cam`` (camera mm)."""
+        q = self.pose.to_camera(corners_w) - eye_cam
+        if corners_w is None or np.any(q[:, 2] < 1.0):
+            return 0, HEIGHT, 0, WIDTH
+        u = intr.fx * q[:, 0] / q[:, 2] + intr.cx
+        v = -intr.fy * q[:, 1] / q[:, 2] + intr.cy
+        u0 = int(np.clip(np.floor(u.min()) - margin, 0, WIDTH))
+        u1 = int(np.clip(np.ceil(u.max()) + margin + 1, 0, WIDTH))
+        v0 = int(np.clip(np.floor(v.min()) - margin, 0, HEIGHT))
+        v1 = int(np.clip(np.ceil(v.max()) + margin + 1, 0, HEIGHT))
+        return v0, v1, u0, u1
+
+    def _cast(self, eye_cam, d_cam, transform, intr):
+        """First hits of camera rays from ``eye_cam`` ((3,) camera mm) along d_cam (H, W, 3).
+
+        Returns t (H, W) in units of d_cam, material (H, W) int32 and unit normals
+        (H, W, 3) in world axes, facing the camera.  Only the pixels whose rays can
+        meet the assembly's bounding box are cast against the bricks.
+        """
+        R = self.pose.rotation().astype(np.float32)
+        origin = self.pose.to_world(eye_cam[None])[0].astype(np.float32)
+        dirs = d_cam @ R.T
+        he = self.env.cast(origin, dirs)
+        t, mat, n = he.t, he.material, he.normal
+        corners = self._world_corners(transform)
+        if corners is not None:
+            v0, v1, u0, u1 = self._pixel_rect(corners, eye_cam, intr,
+                                              margin=3 + int(math.ceil(3 * self.options.edge_jitter)))
+            if v1 > v0 and u1 > u0:
+                M, m = transform
+                sub = np.ascontiguousarray(dirs[v0:v1, u0:u1])
+                M32 = M.astype(np.float32)
+                ha = self.scene.cast(((origin - m) @ M).astype(np.float32), sub @ M32)
+                nearer = ha.t < t[v0:v1, u0:u1]
+                if nearer.any():
+                    na = ha.normal[nearer] @ M32.T
+                    flip = np.einsum("ij,ij->i", na, sub[nearer]) > 0
+                    na[flip] *= -1
+                    t[v0:v1, u0:u1][nearer] = ha.t[nearer]
+                    mat[v0:v1, u0:u1][nearer] = ha.material[nearer]
+                    n[v0:v1, u0:u1][nearer] = na
+        return t, mat, n, dirs
+
+    def _blocked(self, points_w, dirs_w, tfar, candidates, transform):
+        """(n,) bool: do the bricks block the way from points along dirs (0 < t < tfar)?
+
+        Only ``candidates`` (a bool mask, (n,)) are tested; the rest are free.
+        """
+        out = np.zeros(len(points_w), bool)
+        idx = np.flatnonzero(candidates)
+        if len(idx) == 0:
+            return out
+        M, m = transform
+        M32 = M.astype(np.float32)
+        p = ((points_w[idx] - m) @ M).astype(np.float32)
+        d = np.ascontiguousarray(np.broadcast_to(dirs_w, points_w.shape)[idx] @ M32)
+        out[idx] = self.scene.occluded(p, d, tfar)
+        return out
+
+    # -- rendering ---------------------------------------------------------
+    def render(self, view="f", frame=0, placement=True):
+        """One Frame of view ``view`` ("f", "l", "b", "r"); ``frame`` re-draws the noise.
+
+        placement=False renders the assembly exactly on the grid (no misplacement).
+        """
+        vi = _view_index(view)
+        transform = self.assembly_transform(view, placement)
+        rng = _rng(self.options.seed, _FRAME, vi, int(frame))
+        depth = self._render_depth(transform, rng)
+        rgb = self._render_rgb(transform, vi, rng)
+        return camera.Frame(depth=depth, rgb=rgb, accel=accel_counts(self.pose.tilt),
+                            tilt=-round(self.pose.tilt * 2) / 2, timestamp=frame / 30.0)
+
+    def _render_depth(self, transform, rng):
+        o = self.options
+        rays = camera.pixel_rays(DEPTH)
+        d_cam = np.empty((HEIGHT, WIDTH, 3), np.float32)
+        d_cam[..., :2] = rays
+        if o.edge_jitter > 0:
+            jit = self._normals(rng, 2)
+            d_cam[..., 0] += jit[..., 0] * np.float32(o.edge_jitter / DEPTH.fx)
+            d_cam[..., 1] += jit[..., 1] * np.float32(o.edge_jitter / DEPTH.fy)
+        d_cam[..., 2] = 1.0
+        z, mat, n, dirs = self._cast(np.zeros(3), d_cam, transform, DEPTH)  # t = camera z
+        valid = (z >= MIN_RANGE) & (z <= MAX_RANGE)       # inf (no hit) fails too
+        idx = np.flatnonzero(valid)
+        zv = z.reshape(-1)[idx]
+        dv = dirs.reshape(-1, 3)[idx]
+        nv = n.reshape(-1, 3)[idx]
+        dc = d_cam.reshape(-1, 3)[idx]
+        inv_len = 1.0 / np.sqrt(np.einsum("ij,ij->i", dc, dc))
+        cos_c = -np.einsum("ij,ij->i", nv, dv) * inv_len
+        keep = self._incidence_keep(cos_c, rng)
+        if o.shadows:
+            # the IR projector must light the point too
+            q = dc * zv[:, None] - PROJECTOR_MM.astype(np.float32)        # camera axes, from the projector
+            R = self.pose.rotation().astype(np.float32)
+            to_hit = q @ R.T                                                # world axes
+            dist = np.sqrt(np.einsum("ij,ij->i", q, q))
+            cos_p = np.abs(np.einsum("ij,ij->i", nv, to_hit)) / dist
+            keep &= self._incidence_keep(cos_p, rng)
+            corners = self._world_corners(transform)
+            if corners is not None:
+                qc = self.pose.to_camera(corners) - PROJECTOR_MM
+                if np.all(qc[:, 2] > 1.0):
+                    rx, ry = qc[:, 0] / qc[:, 2], qc[:, 1] / qc[:, 2]
+                    px, py = q[:, 0] / q[:, 2], q[:, 1] / q[:, 2]
+                    cand = (px >= rx.min() - 1e-3) & (px <= rx.max() + 1e-3) \
+                        & (py >= ry.min() - 1e-3) & (py <= ry.max() + 1e-3)
+                else:
+                    cand = np.ones(len(q), bool)
+                proj_w = self.pose.to_world(PROJECTOR_MM[None])[0]
+                keep &= ~self._blocked(np.broadcast_to(proj_w, to_hit.shape), to_hit,
+                                       1.0 - 2e-3, cand & keep, transform)
+        if o.dropout > 0:
+            keep &= rng.random(len(idx), dtype=np.float32) >= np.float32(o.dropout)
+        # noise in disparity: sigma_raw = sigma_z |d raw / d z|
+        theta = np.arccos(np.clip(cos_c, 0.0, 1.0))
+        theta = np.minimum(theta, np.float32(math.radians(70.0)))
+        sigma_z = SIGMA_AT_650 * (zv / 650.0) ** 2 \
+            + 0.1 / np.sqrt(zv / 1000.0) * theta ** 2 / (math.pi / 2 - theta) ** 2
+        raw = (1000.0 / zv - RAW_B) / RAW_A
+        if o.noise > 0:
+            sigma_raw = o.noise * sigma_z * 1000.0 / (abs(RAW_A) * zv ** 2)
+            raw = raw + sigma_raw * rng.standard_normal(len(idx), dtype=np.float32)
+        raw = np.rint(raw)
+        keep &= (raw >= 0) & (raw <= RAW_MAX_VALID)
+        depth = np.full(HEIGHT * WIDTH, NO_DATA, np.uint16)
+        depth[idx[keep]] = raw[keep].astype(np.uint16)
+        return depth.reshape(HEIGHT, WIDTH)
+
+    def _incidence_keep(self, cos_i, rng):
+        """(n,) bool: pixels kept at incidence cos_i; loss ramps up to options.grazing."""
+        g = self.options.grazing
+        lo, hi = math.cos(math.radians(g - GRAZING_RAMP)), math.cos(math.radians(g))
+        keep = cos_i >= lo
+        ramp = np.flatnonzero(~keep & (cos_i > hi))
+        if len(ramp):
+            ang = np.degrees(np.arccos(np.clip(cos_i[ramp], 0.0, 1.0)))
+            p_loss = (ang - (g - GRAZING_RAMP)) / GRAZING_RAMP
+            keep[ramp] = rng.random(len(ramp), dtype=np.float32) >= p_loss
+        return keep
+
+    def _albedo_table(self):
+        """(k, 3) linear albedo; row 0..3 = MAT_NONE..MAT_TABLE (offset 4), then one per block."""
+        rng = _rng(self.options.seed, _COLOURS)
+        rows = [BACKGROUND, _srgb_to_linear(LINE_SRGB), _srgb_to_linear(PLATE_SRGB),
+                _srgb_to_linear(TABLE_SRGB)]
+        assert (MAT_NONE, MAT_LINE, MAT_PLATE, MAT_TABLE) == (-4, -3, -2, -1)
+        for b in self.blocks:
+            base = _srgb_to_linear(BRICK_SRGB[b.c])
+            var = np.exp(self.options.colour_variation * _clipped_normal(rng, 3))
+            rows.append(np.clip(base * var, 0.0, 1.0))
+        return np.asarray(rows, np.float32)
+
+    def _render_rgb(self, transform, vi, rng):
+        o = self.options
+        d_cam = self._rgb_rays()
+        eye = -DEPTH_TO_RGB_MM
+        t, mat, n, dirs = self._cast(eye, d_cam, transform, RGB)
+        hit = np.isfinite(t)
+        origin = self.pose.to_world(eye[None])[0].astype(np.float32)
+        pts = origin + dirs * np.where(hit, t, np.float32(0.0))[..., None]
+        mat = plate_material(pts, mat)
+        albedo = self._albedo[mat + 4]
+        L = self.light_dir.astype(np.float32)
+        lam = np.clip(n @ L, 0.0, None)
+        if o.cast_shadows:
+            self._cast_shadows(pts, n, lam, hit, transform)
+        level = o.light * math.exp(o.light_jitter * float(_clipped_normal(_rng(o.seed, _COLOURS, vi), 1)[0]))
+        s = (np.float32(o.ambient) + np.float32(1.0 - o.ambient) * lam) * np.float32(self._gain * level)
+        lin = albedo * s[..., None]
+        lin *= self._tint.astype(np.float32)
+        lin[~hit] = np.asarray(BACKGROUND, np.float32) * np.float32(level)
+        np.minimum(lin, np.float32(1.0), out=lin)
+        lin *= np.float32(_LUT_N - 1)
+        lin += np.float32(0.5)
+        img = _blur121(_SRGB_LUT[lin.astype(np.int32)])
+        if o.rgb_noise > 0:
+            img += self._normals(rng, 3) * np.float32(o.rgb_noise)
+        img += np.float32(0.5)
+        np.clip(img, 0.0, 255.0, out=img)
+        return img.astype(np.uint8)
+
+    def _normals(self, rng, channels):
+        """(H, W, channels) float32 standard normal draws for one frame.
+
+        A window at a random offset into a larger field drawn once per
+        simulator (drawing 0.9 M normals per frame costs more than a view's
+        ray casting); the values of a pixel differ from frame to frame.
+        """
+        if self._field is None:
+            self._field = _rng(self.options.seed, _FIELD).standard_normal(
+                (HEIGHT + _FIELD_PAD, WIDTH + _FIELD_PAD, 3), dtype=np.float32)
+        dv, du, c = rng.integers(0, _FIELD_PAD), rng.integers(0, _FIELD_PAD), rng.integers(0, 3)
+        sign = np.float32(1.0 if rng.random() < 0.5 else -1.0)
+        w = self._field[dv:dv + HEIGHT, du:du + WIDTH]
+        chans = [(c + k) % 3 for k in range(channels)]
+        return w[..., chans] * sign
+
+    def _rgb_rays(self):
+        if self._rgb_dirs is None:
+            d = np.empty((HEIGHT, WIDTH, 3), np.float32)
+            d[..., :2] = camera.pixel_rays(RGB)
+            d[..., 2] = 1.0
+            self._rgb_dirs = d
+        return self._rgb_dirs
+
+    def _cast_shadows(self, pts, n, lam, hit, transform):
+        """Dim ``lam`` (in place) where the bricks stand between a point and the light."""
+        corners = self._world_corners(transform)
+        if corners is None:
+            return
+        L = self.light_dir
+        e1 = np.cross(L, [0.0, 0.0, 1.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(L, e1)
+        ca, cb, ch = corners @ e1, corners @ e2, corners @ L
+        a = pts @ e1.astype(np.float32)
+        cand = hit & (lam > 0) & (a >= ca.min()) & (a <= ca.max())
+        b = pts @ e2.astype(np.float32)
+        cand &= (b >= cb.min()) & (b <= cb.max())
+        cand &= pts @ L.astype(np.float32) < ch.max()
+        idx = np.flatnonzero(cand)
+        p = pts.reshape(-1, 3)[idx] + np.float32(0.05) * n.reshape(-1, 3)[idx]
+        shade = self._blocked(p, L.astype(np.float32), np.inf, np.ones(len(idx), bool), transform)
+        flat = lam.reshape(-1)
+        flat[idx[shade]] *= np.float32(SHADOW_LIGHT)
+
+    def scan(self, frame=0, placement=True):
+        """The four views: {"f", "l", "b", "r"} -> Frame."""
+        return {v: self.render(v, frame, placement) for v in VIEWS}
+
+
+# ---------------------------------------------------------------------------
+# the API the others call
+
+def simulate_view(blocks, view="f", options=None, frame=0):
+    """One simulated percept (Frame) of the assembly ``blocks`` in view ``view``."""
+    return Simulator(blocks, options).render(view, frame)
+
+
+def simulate_scan(blocks, options=None, frame=0):
+    """All four views of an assembly: {view: Frame}; the scene is built once."""
+    return Simulator(blocks, options).scan(frame)
+
+
+CALIBRATION_BRICK = "d22(-1,-1,0,r)."
+
+
+def calibration_blocks(colour="r"):
+    """The reference brick of a calibration percept: a 2x2 centred on the grid origin."""
+    from ..representation import Block
+    return [Block("d22", -1, -1, 0, colour)]
+
+
+def simulate_calibration(options=None, colour="r", frame=0):
+    """A percept of the grid surface with a reference 2x2 brick placed exactly at the origin.
+
+    Front view, no misplacement (the brick is put on the centre with care); the
+    camera pose is options' jittered one: options.true_capture_settings() is
+    the answer a calibration should find.
+    """
+    return Simulator(calibration_blocks(colour), options).render("f", frame, placement=False)
+
+
+# ---------------------------------------------------------------------------
+# the sim:ASSEMBLY capture source
+
+def load_assembly(spec):
+    """Blocks of a sim source's assembly: "" or "demo" -> the demo, else a file of facts."""
+    from ..representation import parse_blocks
+    if spec in ("", "demo"):
+        from ..demo import demo_blocks
+        return demo_blocks()
+    try:
+        with open(spec) as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise FileFormatError(
+            f"cannot read assembly file {spec}: {exc.strerror}: use sim:demo or "
+            f"sim:FILE with d22/d24/d42 facts") from None
+    except UnicodeDecodeError:
+        raise FileFormatError(f"assembly file {spec} is not text: write d22/d24/d42 facts") from None
+    return parse_blocks(text)
+
+
+class SimSource:
+    """A capture source of simulated frames (``sim``, ``sim:demo``, ``sim:FILE``).
+
+    ``frame()`` returns the next Frame of the current ``view`` (noise re-drawn
+    per frame), paced to at most ``fps`` frames per second like a live
+    Kinect; ``close()`` ends it.  The view may be changed between frames.
+    """
+
+    kind = "sim"
+
+    def __init__(self, blocks, options=None, view="f", fps=30.0):
+        if not (0 < fps <= 1000):
+            raise ValidationError(f"frame rate {fps} is out of range: use 0 < fps <= 1000")
+        _view_index(view)
+        self.simulator = Simulator(blocks, options)
+        self.view = view
+        self.fps = float(fps)
+        self.count = 0
+        self._next = None
+        self.closed = False
+
+    @classmethod
+    def from_spec(cls, source, options=None, **kw):
+        """From a capture source string: "sim", "sim:demo" or "sim:FILE"."""
+        kind, _, spec = str(source).partition(":")
+        if kind != "sim":
+            raise UsageError(f"{source!r} is not a simulator source: use sim:demo or sim:FILE")
+        return cls(load_assembly(spec), options, **kw)
+
+    @classmethod
+    def from_settings(cls, capture, options=None, **kw):
+        """From CaptureSettings whose source is sim[:ASSEMBLY]."""
+        return cls.from_spec(capture.source, options, **kw)
+
+    def frame(self):
+        """The next simulated Frame (blocks until its time at ``fps``)."""
+        if self.closed:
+            raise UsageError("the simulator source is closed: open a new one")
+        now = time.monotonic()
+        if self._next is not None and now < self._next:
+            time.sleep(self._next - now)
+            now = self._next
+        self._next = now + 1.0 / self.fps
+        f = self.simulator.render(self.view, self.count)
+        self.count += 1
+        return f
+
+    def close(self):
+        self.closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
