@@ -5,10 +5,12 @@
 for each percept P_i (camera coordinates: mm, x right, y up, z depth):
 
 * points farther than threshold t (camera z) and NaN points are dropped;
-* T adds (ox, oy, oz): the grid origin to (0, 0, 0), plus the push (the
-  offsets of :mod:`duplog.calibration` move faces 4 mm away from the camera
-  and 6 mm down, so that every face and the studs fall into their block's own
-  bins and the table falls below the grid surface);
+* T adds (ox, oy, oz): the grid origin to (0, 0, 0), plus the push of
+  4.1.2: oz holds settings.DEFAULT_PUSH = 4 mm along the camera's optical
+  axis, which after R is 3.7 mm away from the camera (front faces fall into
+  their block's own bins) and 1.5 mm down (top faces into the block's top
+  bin, the table below the grid surface; the studs are left to step II's
+  stud rule, :mod:`duplog.segmentation`);
 * R turns about x by the tilt theta (y' = cos t y - sin t z, z' = sin t y + cos t z);
   the points below the grid surface (y < 0) are dropped;
 * optionally (``refine``) each view's turn about the vertical axis and its
@@ -34,7 +36,7 @@ import numpy as np
 from .errors import EmptyCloudError, MissingViewError, VisionError
 from .grid import DX, DZ, VIEW_ANGLES, VIEWS, view_rotation
 from .segmentation import Y_SCALE, check_cloud
-from .settings import DEFAULT_DROP, DEFAULT_PUSH, CaptureSettings
+from .settings import DEFAULT_PUSH, CaptureSettings
 
 # Misplacement the refinement searches: turns about y (degrees); shifts are
 # found within half a bin.
@@ -193,7 +195,8 @@ def combine(views, capture=None, refine=True, corrections=None):
 #   same height are told apart by the column they stand in: a face stacks
 #   many points on one (x, z) spot, a stud top only one or two.
 #
-# The designed push (settings.DEFAULT_PUSH, DEFAULT_DROP) is taken off first.
+# The designed push (settings.DEFAULT_PUSH along the optical axis) is taken
+# off first.
 
 STUD_TOP = 4.4                     # mm, stud tops above a block's top face
 BLOCK_HEIGHT = 19.2                # mm
@@ -320,8 +323,9 @@ def refine_view(q, capture):
     capture: the CaptureSettings that levelled it (for the camera centre).
     """
     turn = estimate_turn(q)
-    unpush = np.array([0.0, DEFAULT_DROP, -DEFAULT_PUSH])
-    cam = tilt_rotation(capture.tilt) @ np.array([capture.ox, capture.oy, capture.oz]) + unpush
+    r = tilt_rotation(capture.tilt)
+    unpush = -r @ np.array([0.0, 0.0, DEFAULT_PUSH])
+    cam = r @ np.array([capture.ox, capture.oy, capture.oz]) + unpush
     p = _above_table(q) + unpush.astype(np.float32)
     if turn:
         yaw = yaw_rotation(turn)

@@ -10,8 +10,9 @@ and ``floor(y / (dy * Y_SCALE)) = by``.
 A bin counts when it lies within CR1 (``-n <= bx, bz < n``, ``0 <= by < MAX_LAYERS``)
 and holds at least ``t_minpoints`` points, of which at least ``t_minpoints / 4``
 (UPPER_SHARE) lie in the upper half of the bin: the *stud rule*.  The studs
-rise 4.4 mm above a block's top face into the bin above; after the drop of
-step I's offsets (1.5 mm) their points fill only the lowest 3 mm of that bin
+rise 4.4 mm above a block's top face into the bin above; after the push of
+step I's offsets (4 mm along the optical axis, so 1.5 mm down) their points
+fill only the lowest 3 mm of that bin
 (plus noise), while a bin of a block's own has face points over its whole
 height (or its top face, at 8 mm).  So studs never make a bin above a block,
 while every seen bin of a block keeps its points.  Its colour is that of its median

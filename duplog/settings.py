@@ -199,19 +199,12 @@ def _parse_text(rec, f, text):
 # The default set-up (thesis figure 6.1, our measures): the Kinect 600 mm in
 # front of the grid centre and 242 mm above the table, tilted 22 degrees down,
 # looking at the grid centre 647 mm away.  ox, oy, oz move the grid origin to
-# (0, 0, 0) and add the push (4.1.2) so that the points of a face fall into
-# its block's own bins: DEFAULT_PUSH mm away from the camera (model z: the
-# front faces) and DEFAULT_DROP mm down (model y: the top faces, and the
-# table below y = 0).  In camera axes that is R(tilt)^T (0, -DROP, PUSH),
-# about the thesis's 4 mm along the optical axis; see duplog.calibration.
+# (0, 0, 0); oz adds a push of a quarter bin away from the camera (4.1.2) so
+# that the points of a face fall into its block's own bins.
 DEFAULT_TILT = 22.0
 DEFAULT_CAMERA_DISTANCE = 600.0
 DEFAULT_CAMERA_RANGE = DEFAULT_CAMERA_DISTANCE / math.cos(math.radians(DEFAULT_TILT))
 DEFAULT_PUSH = 4.0
-DEFAULT_DROP = 1.5
-_C, _S = math.cos(math.radians(DEFAULT_TILT)), math.sin(math.radians(DEFAULT_TILT))
-DEFAULT_OY = round(-DEFAULT_DROP * _C + DEFAULT_PUSH * _S, 2)
-DEFAULT_OZ = round(-DEFAULT_CAMERA_RANGE + DEFAULT_DROP * _S + DEFAULT_PUSH * _C, 2)
 
 
 @dataclass(frozen=True)
@@ -228,8 +221,8 @@ class CaptureSettings(Record):
     source: str = _f("sim:demo", doc="kinect[:INDEX], replay:DIR or sim[:ASSEMBLY]")
     tilt: float = _f(DEFAULT_TILT, "deg", -89.0, 89.0, "camera tilt theta, positive looking down")
     ox: float = _f(0.0, "mm", -5000.0, 5000.0, "translation T, x")
-    oy: float = _f(DEFAULT_OY, "mm", -5000.0, 5000.0, "translation T, y (includes the drop)")
-    oz: float = _f(DEFAULT_OZ, "mm", -5000.0, 5000.0,
+    oy: float = _f(0.0, "mm", -5000.0, 5000.0, "translation T, y")
+    oz: float = _f(round(-DEFAULT_CAMERA_RANGE + DEFAULT_PUSH, 2), "mm", -5000.0, 5000.0,
                    "translation T, z (includes the push away from the camera)")
     omega: float = _f(0.0, "", -1.0, 1.0, "slope: z pushed back by omega * y (matrix K)")
     threshold: float = _f(1100.0, "mm", 1.0, 10000.0, "threshold t: points farther (camera z) are dropped")
