@@ -310,24 +310,59 @@ def _worker_main(argv):
 
 # --- the parent side ----------------------------------------------------------
 
+PAD = 1            # staged lines before the recording's own (the lead-in)
+LEAD_IN = 0.25     # s of silence before the first frame: both streams start meanwhile
+TAIL = 5.0         # s the staged last line waits: the worker is gone before it ends
+
+
 def replay_plan(directory, count=None):
-    """The frame plan the worker needs, from a validated recording."""
+    """The frame plan the worker needs, from a validated recording.
+
+    Positions are those of the staged INDEX (see :func:`stage_recording`).
+    """
     from . import recording
     entries = recording.check_recording(directory)
     pairing = recording.pair_entries(entries)
     info = recording.frame_info(os.fspath(directory), entries, pairing)
     frames = []
     for (i, j, _), (accel, tilt) in zip(pairing, info):
-        frames.append({"d": i, "r": j, "time": entries[i].time, "accel": accel, "tilt": tilt})
+        frames.append({"d": i + PAD, "r": j + PAD, "time": entries[i].time, "accel": accel, "tilt": tilt})
     if count is not None:
         frames = frames[:count]
     gaps = [b.time - a.time for a, b in zip(entries, entries[1:])]
     return {
         "frames": frames,
-        "depth": [[i, e.timestamp] for i, e in enumerate(entries) if e.kind == "d"],
-        "video": [[i, e.timestamp] for i, e in enumerate(entries) if e.kind == "r"],
-        "timeout": max([0.0] + gaps) + 3.0,
-    }
+        "depth": [[i + PAD, e.timestamp] for i, e in enumerate(entries) if e.kind == "d"],
+        "video": [[i + PAD, e.timestamp] for i, e in enumerate(entries) if e.kind == "r"],
+        "timeout": max([LEAD_IN] + gaps) + 3.0,
+    }, entries
+
+
+def stage_recording(directory, entries, stage):
+    """Make ``stage`` a replayable view of recording ``directory`` for the worker.
+
+    Symbolic links to the recording's files, and an INDEX.txt that adds one
+    accelerometer line LEAD_IN s before the first line (so that fakenect drops
+    no frame while the second stream starts) and one TAIL s after the last:
+    fakenect frees its frame buffers when its index ends, under the feet of a
+    reader still copying the last frame (a segfault, seen here), and its
+    thread then leaves ``sync_get`` waiting for ever.
+    """
+    from .recording import TILT_STATE
+    directory = os.path.abspath(directory)
+    for e in entries:
+        link = os.path.join(stage, e.name)
+        if not os.path.lexists(link):
+            os.symlink(os.path.join(directory, e.name), link)
+    first = entries[0].time - LEAD_IN
+    first = first if first != 0 else -1e-6          # fakenect does not pace after time 0
+    lead = f"a-{first:f}-0.dump"
+    tail = f"a-{entries[-1].time + TAIL:f}-0.dump"
+    for name in {lead, tail}:
+        with open(os.path.join(stage, name), "wb") as fh:
+            fh.write(TILT_STATE.pack(0, 0, 0, 0, 0))
+    with open(os.path.join(stage, "INDEX.txt"), "w") as fh:
+        fh.write("\n".join([lead] + [e.name for e in entries] + [tail]) + "\n")
 
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -348,7 +383,12 @@ class FreenectStream:
     def __init__(self, replay=None, live=None, count=None):
         if (replay is None) == (live is None):
             raise ValueError("give exactly one of replay= and live=")
-        plan = replay_plan(replay, count) if replay is not None else None
+        plan = None
+        self._stage = None
+        if replay is not None:
+            plan, entries = replay_plan(replay, count)
+            self._stage = tempfile.mkdtemp(prefix="duplog-replay-")
+            stage_recording(replay, entries, self._stage)
         self.source = f"replay:{replay}" if replay is not None else f"kinect:{live}"
         self.dropped = 0
         self.frames_read = 0
@@ -362,7 +402,7 @@ class FreenectStream:
             pass
         self._log = tempfile.TemporaryFile()
         cmd = [sys.executable, "-c", _BOOT, _ROOT, "--fd", str(wfd)]
-        cmd += ["--replay", os.path.abspath(replay)] if replay is not None else ["--live", str(int(live))]
+        cmd += ["--replay", self._stage] if replay is not None else ["--live", str(int(live))]
         if count is not None:
             cmd += ["--count", str(int(count))]
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=self._log, stderr=self._log,
@@ -386,7 +426,8 @@ class FreenectStream:
         self._proc.wait()
         self._log.seek(0)
         lines = [x for x in self._log.read().decode(errors="replace").splitlines() if x.strip()]
-        last = lines[-1].strip() if lines else f"exit status {self._proc.returncode}"
+        last = lines[-1].strip() if lines else ""
+        last = f"{last} (exit status {self._proc.returncode})".strip()
         return DeviceError(f"the libfreenect worker of {self.source} stopped: {last}")
 
     def read(self):
@@ -445,6 +486,10 @@ class FreenectStream:
             self._proc.kill()
             self._proc.wait()
         self._log.close()
+        if self._stage is not None:
+            import shutil
+            shutil.rmtree(self._stage, ignore_errors=True)
+            self._stage = None
         self._proc = None
 
     def __enter__(self):

@@ -1,0 +1,169 @@
+"""Percept acquisition (step I a, thesis 4.1.1 and 6.2.2): sources -> register point clouds.
+
+- :func:`capture_percept`: a one-shot capture: one percept (optionally the
+  per-pixel average of ``frames`` depth frames) through camera.frame_points
+  with threshold t into a named cloud (f, l, b or r);
+- :func:`run_capture`: ``fnect -r f1``: each new percept into f1's target
+  cloud and the measured frame rate into f1, until f1.running is cleared
+  (``fnect -s f1``, :func:`stop_capture`, from any process);
+- :func:`record`: any source to a fakenect recording.
+
+Percepts are in camera coordinates: mm, x right, y up, z forward.  Nothing is
+written to the register before the source has opened and given its frames,
+so a bad source or recording leaves the register as it was.
+"""
+
+import os
+import time
+
+from .errors import UsageError
+
+
+def percept(frames, threshold_mm):
+    """Frames (camera.Frame, one or more) -> (xyz (n, 3) float32 mm, rgb (n, 3) uint8).
+
+    Several frames are averaged per pixel: depth in mm ignoring missing
+    pixels (camera.average_depth), colour as the mean RGB.
+    """
+    import numpy as np
+
+    from .kinect import camera
+    frames = list(frames)
+    if len(frames) == 1:
+        depth, rgb = frames[0].depth, frames[0].rgb
+    else:
+        depth = camera.average_depth(np.stack([f.depth for f in frames]))
+        rgb = np.rint(np.mean([f.rgb for f in frames], axis=0, dtype=np.float32)).astype(np.uint8)
+    return camera.frame_points(depth, rgb, threshold_mm)
+
+
+def _settings(reg, name):
+    h = reg.settings(name, "capture")
+    return h, h.read()
+
+
+def capture_percept(reg, name="f1", into="f", frames=None, source=None):
+    """One-shot capture with capture settings ``name`` into point cloud ``into``.
+
+    ``frames``: how many frames to average (default: the settings' frames);
+    ``source``: use this source instead of the settings' one.  Returns the
+    number of points written.
+    """
+    from .kinect.sources import open_source
+    h, s = _settings(reg, name)
+    try:
+        if source is not None:
+            s = s.with_changes(source=source)
+        count = s.frames if frames is None else int(frames)
+        if not 1 <= count <= 300:
+            raise UsageError(f"--frames {count} is out of range: average 1 to 300 frames")
+        cloud = reg.cloud(into)          # fails before capturing if there is no such cloud
+        with open_source(s, view=into if into in ("f", "l", "b", "r") else None, count=count) as src:
+            got = list(src.frames(count))
+        if len(got) < count:
+            raise UsageError(f"{s.source} gave {len(got)} frames, not {count}: average fewer")
+        xyz, rgb = percept(got, s.threshold)
+        cloud.write(xyz, rgb)
+        cloud.close()
+        return len(xyz)
+    finally:
+        h.close()
+
+
+def stop_capture(reg, name="f1", wait=5.0):
+    """Clear ``name``.running; wait up to ``wait`` s for the runner to finish.
+
+    Returns True if a runner was running (and has stopped).
+    """
+    h, s = _settings(reg, name)
+    try:
+        was = s.running
+        h.update(running=False)
+        deadline = time.monotonic() + wait
+        while h.read_annex().startswith("pid ") and time.monotonic() < deadline:
+            v = h.version
+            h.wait(v, timeout=0.1)
+        return was
+    finally:
+        h.close()
+
+
+def run_capture(reg, name="f1", count=None, source=None, loop=True, on_percept=None):
+    """The capture loop of ``fnect -r``; returns the number of percepts written.
+
+    Writes each percept of the settings' source into the settings' target
+    cloud, and about once a second the measured frame rate into ``fps``; it
+    re-reads the threshold when the settings change.  Stops when ``running``
+    is cleared, after ``count`` percepts, or when a non-looping replay ends.
+    While it runs, the settings' annex says ``pid N``.
+    """
+    from .kinect import camera
+    from .kinect.sources import open_source
+    h, s = _settings(reg, name)
+    try:
+        if source is not None:
+            s = s.with_changes(source=source)
+        if s.running:
+            raise UsageError(
+                f"capture settings {name} say a capture runs already (running = yes): "
+                f"stop it with fnect -s {name} (that also clears a stale flag)")
+        cloud = reg.cloud(s.target)
+        src = open_source(s, loop=loop)
+        n = 0
+        try:
+            h.write_annex(f"pid {os.getpid()}\n")
+            h.update(running=True, fps=0.0)
+            version = h.version
+            threshold = s.threshold
+            t0 = time.monotonic()
+            n0 = 0
+            for frame in src.frames(count):
+                if h.version != version:
+                    cur = h.read()
+                    version = h.version
+                    if not cur.running:
+                        break
+                    threshold = cur.threshold
+                xyz, rgb = camera.frame_points(frame.depth, frame.rgb, threshold)
+                cloud.write(xyz, rgb)
+                n += 1
+                if on_percept is not None:
+                    on_percept(n, len(xyz))
+                now = time.monotonic()
+                if now - t0 >= 1.0:
+                    cur = h.update(fps=round(min((n - n0) / (now - t0), 1000.0), 2))
+                    version = h.version
+                    if not cur.running:
+                        break
+                    t0, n0 = now, n
+            now = time.monotonic()
+            if n > n0 and now > t0 and n0 == 0:      # short runs: report what was measured
+                h.update(fps=round(min((n - n0) / (now - t0), 1000.0), 2))
+        finally:
+            src.close()
+            try:
+                h.update(running=False)
+                h.write_annex("")
+            finally:
+                cloud.close()
+        return n
+    finally:
+        h.close()
+
+
+def record(source, directory, count, view="f", fps=30.0):
+    """Record ``count`` frames of ``source`` (CaptureSettings or a source string) to ``directory``.
+
+    Returns the number of frames written.  The recording replays through
+    fakenect (kinect.recording.write_recording).
+    """
+    from .kinect.recording import write_recording
+    from .kinect.sources import open_source
+    if count < 1:
+        raise UsageError(f"--count {count}: record at least one frame")
+    if os.path.exists(os.path.join(directory, "INDEX.txt")):
+        raise UsageError(f"{directory} holds a recording already: choose a new directory")
+    with open_source(source, view=view, count=count) as src:
+        frames = list(src.frames(count))
+    write_recording(directory, frames, fps=fps)
+    return len(frames)

@@ -1,0 +1,155 @@
+"""One capture-source interface, three sources (issue 3).
+
+``open_source(capture_settings, view="f") -> Source`` opens what the settings'
+``source`` field names:
+
+- ``kinect`` or ``kinect:INDEX``: a live Kinect v1 through libfreenect
+  (freenect.FreenectStream in a worker process), after usb.py has checked that
+  the Kinect is there and that we may open it;
+- ``replay:DIR``: a fakenect recording through Debian's fakenect library, the
+  same code path as a live Kinect (validated completely before it starts);
+- ``sim`` or ``sim:ASSEMBLY``: the simulator (simulator.SimSource), rendering
+  view ``view`` (f, l, b or r).
+
+A Source gives ``frame() -> camera.Frame`` (EndOfRecordingError after a
+recording's last frame), ``frames(count=None)`` (an iterator that ends with
+the recording), ``close()``, and is a context manager.  ``loop=True`` makes a
+replay start again at its end, as a live camera goes on (fnect -r).
+"""
+
+import os
+
+from ..errors import EndOfRecordingError, ValidationError
+
+KINDS = ("kinect", "replay", "sim")
+
+
+def parse_source(text):
+    """``kinect[:INDEX]``, ``replay:DIR`` or ``sim[:ASSEMBLY]`` -> (kind, argument)."""
+    kind, _, arg = str(text).partition(":")
+    if kind not in KINDS:
+        raise ValidationError(
+            f"unknown capture source {text!r}: use kinect[:INDEX], replay:DIR or sim[:ASSEMBLY]")
+    if kind == "kinect":
+        if arg == "":
+            return kind, 0
+        if not arg.isdigit() or int(arg) > 63:
+            raise ValidationError(f"capture source {text!r}: the Kinect index must be 0 to 63")
+        return kind, int(arg)
+    if kind == "replay" and not arg:
+        raise ValidationError("capture source replay: needs a directory: replay:DIR")
+    return kind, arg
+
+
+class Source:
+    """Base of the sources: frames, iteration, closing."""
+
+    name = ""
+
+    def frame(self):
+        raise NotImplementedError
+
+    def frames(self, count=None):
+        """Up to ``count`` frames (all, or for ever for a live source); stops at a recording's end."""
+        n = 0
+        while count is None or n < count:
+            try:
+                f = self.frame()
+            except EndOfRecordingError:
+                return
+            n += 1
+            yield f
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __repr__(self):
+        return f"<{type(self).__name__} {self.name}>"
+
+
+class FreenectSource(Source):
+    """A live Kinect or a fakenect replay, both through libfreenect_sync."""
+
+    def __init__(self, replay=None, index=None, count=None, loop=False):
+        from .freenect import FreenectStream
+        self._make = lambda: (FreenectStream(replay=replay, count=count) if replay is not None
+                              else FreenectStream(live=index, count=count))
+        self.replay = replay
+        self.loop = loop and replay is not None
+        self.name = f"replay:{replay}" if replay is not None else f"kinect:{index}"
+        self.stream = self._make()
+        self.dropped = 0
+        self.worker_cpu = 0.0
+
+    def frame(self):
+        f = self.stream.read()
+        while f is None:
+            self._account()
+            if not self.loop:
+                raise EndOfRecordingError(f"recording {self.replay} has no more frames")
+            self.stream.close()
+            self.stream = self._make()
+            f = self.stream.read()
+            if f is None and self.stream.frames_read == 0:
+                self._account()
+                raise EndOfRecordingError(f"recording {self.replay} replayed no frame")
+        return f
+
+    def _account(self):
+        if self.stream.worker_cpu is not None:
+            self.dropped += self.stream.dropped
+            self.worker_cpu += self.stream.worker_cpu
+            self.stream.worker_cpu = None
+
+    def close(self):
+        if self.stream is not None:
+            self.stream.close()
+            self._account()
+
+
+class SimulatorSource(Source):
+    """Simulated frames of one view of an assembly (the simulator engineer's SimSource)."""
+
+    def __init__(self, settings, view="f", fps=30.0):
+        from .simulator import SimSource
+        self.sim = SimSource.from_settings(settings, view=view, fps=fps)
+        self.name = settings.source
+
+    def frame(self):
+        return self.sim.frame()
+
+    def close(self):
+        self.sim.close()
+
+
+def view_of(target):
+    """The capture orientation a target cloud stands for: f, l, b or r (else f)."""
+    return target if target in ("f", "l", "b", "r") else "f"
+
+
+def open_source(settings, view=None, count=None, loop=False, fps=30.0):
+    """Open the source of ``settings`` (a CaptureSettings record, or a source string).
+
+    ``view``: the orientation a simulator renders (default: from the
+    settings' target); ``count``: a replay stops after that many frames;
+    ``loop``: a replay starts again at its end.
+    """
+    from ..settings import CaptureSettings
+    if isinstance(settings, str):
+        parse_source(settings)
+        settings = CaptureSettings(source=settings)
+    kind, arg = parse_source(settings.source)
+    if kind == "sim":
+        return SimulatorSource(settings, view or view_of(settings.target), fps)
+    if kind == "replay":
+        return FreenectSource(replay=os.path.expanduser(arg), count=count, loop=loop)
+    from . import usb
+    usb.check_kinect(arg)
+    return FreenectSource(index=arg, count=count)

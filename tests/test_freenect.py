@@ -1,0 +1,112 @@
+"""Replay through Debian's real fakenect library (libfreenect_sync via ctypes, in a worker)."""
+
+import os
+
+import numpy as np
+import pytest
+
+from duplog.errors import DeviceError, EndOfRecordingError, RecordingError
+from duplog.kinect import freenect, recording, sources
+
+from capture_frames import assert_same_frames, simulated_frames, synthetic_frames
+
+
+def test_libraries_are_installed():
+    paths = freenect.library_paths()
+    for k in ("real", "sync", "fakenect"):
+        assert paths[k] and os.path.exists(paths[k]), k
+    assert os.path.realpath(paths["fakenect"]) != os.path.realpath(paths["real"])
+
+
+def test_simulated_frames_replay_bit_for_bit(tmp_path):
+    frames = list(simulated_frames())
+    recording.write_recording(tmp_path / "sim", frames)
+    with freenect.FreenectStream(replay=tmp_path / "sim") as s:
+        got = list(s)
+        assert s.dropped == 0
+        assert s.worker_cpu is not None and s.worker_cpu > 0
+    assert_same_frames(frames, got)
+    assert [f.accel for f in got] == [f.accel for f in frames]
+    assert [f.tilt for f in got] == [f.tilt for f in frames]
+
+
+def test_replays_match_reading_the_files(tmp_path, capfd):
+    """Several recordings in one process (one worker each), and a frame limit."""
+    for seed in (1, 2):
+        d = tmp_path / f"r{seed}"
+        recording.write_recording(d, synthetic_frames(4, seed), fps=60)
+        with freenect.FreenectStream(replay=d, count=3 if seed == 2 else None) as s:
+            got = list(s)
+        assert_same_frames(recording.read_recording(d)[:len(got)], got)
+        assert len(got) == (3 if seed == 2 else 4)
+    out, _ = capfd.readouterr()
+    assert "No more lines" not in out          # fakenect's printf's stay in the worker's log
+
+
+def test_source_interface_for_replay(tmp_path):
+    d = tmp_path / "r"
+    frames = synthetic_frames(2, 5)
+    recording.write_recording(d, frames, fps=60)
+    with sources.open_source(f"replay:{d}") as src:
+        a = src.frame()
+        b = src.frame()
+        with pytest.raises(EndOfRecordingError):
+            src.frame()
+    assert_same_frames(frames, [a, b])
+    with sources.open_source(f"replay:{d}", loop=True) as src:
+        got = list(src.frames(5))           # the replay starts again at its end
+    assert_same_frames((frames * 3)[:5], got)
+
+
+def test_bad_recordings_fail_before_replay(tmp_path):
+    with pytest.raises(RecordingError, match="does not exist"):
+        freenect.FreenectStream(replay=tmp_path / "none")
+    d = tmp_path / "r"
+    recording.write_recording(d, synthetic_frames(1))
+    name = (d / "INDEX.txt").read_text().splitlines()[2]
+    with open(d / name, "r+b") as fh:
+        fh.truncate(100)
+    with pytest.raises(RecordingError, match="truncated"):
+        sources.open_source(f"replay:{d}")
+
+
+def test_missing_library_is_a_clear_error(tmp_path, monkeypatch):
+    d = tmp_path / "r"
+    recording.write_recording(d, synthetic_frames(1))
+    monkeypatch.setenv("DUPLOG_FAKENECT_LIB", str(tmp_path / "no-such-libfreenect.so"))
+    with freenect.FreenectStream(replay=d) as s:
+        with pytest.raises(DeviceError, match="cannot load libfreenect") as exc:
+            s.read()
+    assert "\n" not in str(exc.value)
+
+
+def test_unknown_sources():
+    for bad in ("webcam", "kinect:x", "replay:", "kinect:99"):
+        with pytest.raises(Exception) as exc:
+            sources.parse_source(bad)
+        assert exc.value.exit_code == 2
+    assert sources.parse_source("kinect") == ("kinect", 0)
+    assert sources.parse_source("kinect:1") == ("kinect", 1)
+    assert sources.parse_source("sim") == ("sim", "")
+
+
+def test_no_kinect_here_is_a_clear_error():
+    from duplog.errors import NoKinectError
+    with pytest.raises(NoKinectError, match="no Kinect v1"):
+        sources.open_source("kinect")
+
+
+def test_plan_follows_the_index(tmp_path):
+    d = tmp_path / "r"
+    recording.write_recording(d, synthetic_frames(2), fps=10)
+    plan, entries = freenect.replay_plan(d)
+    stage = tmp_path / "stage"
+    stage.mkdir()
+    freenect.stage_recording(d, entries, stage)
+    staged = recording.check_recording(stage)     # the staged view is a valid recording too
+    assert staged[1:-1] == entries and staged[0].kind == staged[-1].kind == "a"
+    assert staged[0].time < entries[0].time and staged[-1].time > entries[-1].time
+    assert [staged[f["d"]].kind for f in plan["frames"]] == ["d", "d"]
+    assert [staged[f["r"]].kind for f in plan["frames"]] == ["r", "r"]
+    assert plan["timeout"] >= 0.25       # at least the largest gap (the lead-in)
+    assert np.allclose([f["time"] for f in plan["frames"]], [staged[f["d"]].time for f in plan["frames"]])
