@@ -1,0 +1,273 @@
+"""Accuracy benchmark: generated assemblies, simulated from four sides, scanned, scored.
+
+    .venv/bin/python bench/accuracy.py [--count 216] [--jobs 2] [--seed 1]
+                                       [--levels 0,1,2] [--out bench/results/accuracy]
+
+For each of ``--count`` assemblies (number of blocks 1 to 9 in turn, seeded by
+duplog.generate) and each noise level in turn, the simulated Kinect renders
+the four views with the simulator's noise, light and misplacement options
+scaled by the level (1 = the simulator's default, realistic set-up; 0 = an
+ideal sensor), the scan pipeline (duplog.scan) runs steps I to IV in-process,
+and duplog.score compares the assembly representation with the truth on the
+visible outside.  Each scan is also scored step by step, to tell which step
+fails: step II's bins against the truth's well-visible bins, step III's 2x2
+blocks against the truth split into 2x2 halves.
+
+Writes ``OUT.md`` (tables), ``OUT.png`` (accuracy by number of blocks and by
+noise level) and ``OUT.json`` (one row per scan); prints the tables and the
+medians.  The work is spread over ``--jobs`` processes.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from collections import Counter, defaultdict
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from duplog.score import CLASS_TITLES, ERROR_CLASSES  # noqa: E402
+
+
+class Progress:
+    """A one-line progress bar on stderr: bar, count, percentage, elapsed, remaining."""
+
+    def __init__(self, total, width=32, stream=sys.stderr):
+        self.total, self.width, self.stream = total, width, stream
+        self.done = 0
+        self.start = time.monotonic()
+        self.note = ""
+
+    def step(self, note=""):
+        self.done += 1
+        self.note = note
+        self.draw()
+
+    def draw(self):
+        frac = self.done / self.total if self.total else 1.0
+        fill = int(round(frac * self.width))
+        spent = time.monotonic() - self.start
+        left = spent / self.done * (self.total - self.done) if self.done else 0.0
+        line = (f"\r[{'#' * fill}{'.' * (self.width - fill)}] {self.done}/{self.total} "
+                f"{frac:4.0%} {_clock(spent)} elapsed, {_clock(left)} left {self.note}")
+        self.stream.write(line[:120].ljust(100))
+        self.stream.flush()
+
+    def close(self):
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def _clock(seconds):
+    m, s = divmod(int(seconds), 60)
+    return f"{m}:{s:02d}"
+
+
+# --- one scan, in a worker ---------------------------------------------------
+
+def run_one(task):
+    """Simulate, scan and score one assembly; returns a JSON-able row."""
+    from duplog.generate import generate
+    from duplog.scan import simulate_and_scan
+    from duplog.score import score, set_score, split_d22
+    from duplog.visibility import visibility
+
+    k, seed, level = task["k"], task["seed"], task["level"]
+    truth = generate(k, seed=seed)
+    t0 = time.perf_counter()
+    result = simulate_and_scan(truth, seed=seed, level=level)
+    seconds = time.perf_counter() - t0
+    vis = visibility(truth)
+    s = score(truth, result.assembly, vis=vis)
+    seen_bins = {(x, z, y, c) for (x, z, y), c in _occ(vis.visible_blocks()).items()
+                 if vis.bins.get((x, z, y), 0.0) >= vis.min_fraction}
+    found_bins = {(b.x, b.z, b.y, b.c) for b in result.bins}
+    bp, br, _ = set_score(seen_bins, found_bins)
+    d22_truth = set(split_d22(vis.visible_blocks()))
+    sp, sr, _ = set_score(d22_truth, set(result.blocks))
+    return {
+        "k": k, "seed": seed, "level": level,
+        "truth": [b.fact() for b in truth],
+        "scanned": [b.fact() for b in result.assembly],
+        "all_visible": s.all_visible, "hidden": len(s.hidden),
+        "exact": s.exact, "tp": s.tp, "fp": s.fp, "fn": s.fn,
+        "failures": [[f.cls, f.reason] for f in s.failures],
+        "bin_precision": bp, "bin_recall": br,
+        "d22_precision": sp, "d22_recall": sr,
+        "seconds": seconds, "steps": result.times,
+    }
+
+
+def _occ(blocks):
+    from duplog.representation import occupied_bins
+    return occupied_bins(blocks)
+
+
+# --- the report --------------------------------------------------------------
+
+def _f1(rows):
+    tp = sum(r["tp"] for r in rows)
+    fp = sum(r["fp"] for r in rows)
+    fn = sum(r["fn"] for r in rows)
+    return 2 * tp / (2 * tp + fp + fn) if tp + fp + fn else 1.0
+
+
+def _rate(rows, key="exact"):
+    return sum(bool(r[key]) for r in rows) / len(rows) if rows else float("nan")
+
+
+def table(rows, key, label):
+    """Markdown table of accuracy grouped by ``key``."""
+    groups = defaultdict(list)
+    for r in rows:
+        groups[r[key]].append(r)
+    out = [f"| {label} | scans | exact | exact (all visible) | block F1 | bin recall | "
+           f"bin precision | 2x2 recall | failures |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for g in sorted(groups):
+        rs = groups[g]
+        vis = [r for r in rs if r["all_visible"]]
+        fails = Counter(c for r in rs for c, _ in r["failures"])
+        out.append(
+            f"| {g} | {len(rs)} | {_rate(rs):.1%} | "
+            f"{_rate(vis):.1%} ({len(vis)}) | {_f1(rs):.3f} | "
+            f"{statistics.fmean(r['bin_recall'] for r in rs):.3f} | "
+            f"{statistics.fmean(r['bin_precision'] for r in rs):.3f} | "
+            f"{statistics.fmean(r['d22_recall'] for r in rs):.3f} | "
+            + (", ".join(f"{c} {n}" for c, n in sorted(fails.items())) or "-") + " |")
+    return out
+
+
+def class_table(rows):
+    out = ["| error class | failures | scans with it |", "|---|---|---|"]
+    for c in ERROR_CLASSES:
+        n = sum(1 for r in rows for f, _ in r["failures"] if f == c)
+        m = sum(1 for r in rows if any(f == c for f, _ in r["failures"]))
+        out.append(f"| {CLASS_TITLES[c]} | {n} | {m} |")
+    return out
+
+
+def plot(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    levels = sorted({r["level"] for r in rows})
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax = axes[0]
+    for lv in levels:
+        ks = sorted({r["k"] for r in rows if r["level"] == lv})
+        ex = [_rate([r for r in rows if r["level"] == lv and r["k"] == k]) for k in ks]
+        f1 = [_f1([r for r in rows if r["level"] == lv and r["k"] == k]) for k in ks]
+        line, = ax.plot(ks, ex, "o-", label=f"exact, noise level {lv}")
+        ax.plot(ks, f1, "s--", color=line.get_color(), alpha=0.6, label=f"block F1, level {lv}")
+    ax.set_xlabel("blocks in the assembly")
+    ax.set_ylabel("accuracy")
+    ax.set_ylim(0, 1.05)
+    ax.set_title("by number of blocks")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    ex = [_rate([r for r in rows if r["level"] == lv]) for lv in levels]
+    exv = [_rate([r for r in rows if r["level"] == lv and r["all_visible"]]) for lv in levels]
+    f1 = [_f1([r for r in rows if r["level"] == lv]) for lv in levels]
+    ax.plot(levels, ex, "o-", label="exact match")
+    ax.plot(levels, exv, "^-", label="exact, every block shows a face")
+    ax.plot(levels, f1, "s--", label="block F1")
+    ax.set_xlabel("noise level (1 = the simulator's default)")
+    ax.set_ylim(0, 1.05)
+    ax.set_title("by noise level")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report(rows, args, wall):
+    rows = sorted(rows, key=lambda r: (r["level"], r["k"], r["seed"]))
+    times = [r["seconds"] for r in rows]
+    lines = ["# DupLog accuracy benchmark", "",
+             f"{len(rows)} scans of generated assemblies (seed {args.seed}), "
+             f"{wall:.0f} s wall time on {args.jobs} processes; median scan "
+             f"{statistics.median(times):.2f} s (simulation included).", "",
+             "Exact: the assembly representation equals the truth on the visible outside "
+             "(duplog.score). *All visible*: the scans whose every block shows a face, "
+             "the goal's subset (>= 95% exact, block F1 >= 0.98 at level 1). Bin recall and "
+             "precision: step II's bins against the truth's well-visible bins; 2x2 recall: "
+             "step III's blocks against the visible truth split into 2x2 halves.", ""]
+    for lv in sorted({r["level"] for r in rows}):
+        rs = [r for r in rows if r["level"] == lv]
+        vis = [r for r in rs if r["all_visible"]]
+        lines.append(f"- noise level {lv}: exact {_rate(rs):.1%} of {len(rs)}; "
+                     f"all visible: exact {_rate(vis):.1%} of {len(vis)}, block F1 "
+                     f"{_f1(vis):.3f}; all scans block F1 {_f1(rs):.3f}")
+    lines += ["", "## By noise level", ""] + table(rows, "level", "noise level")
+    for lv in sorted({r["level"] for r in rows}):
+        lines += ["", f"## By number of blocks, noise level {lv}", ""]
+        lines += table([r for r in rows if r["level"] == lv], "k", "blocks")
+    lines += ["", "## Error classes (thesis 8.1; rules in duplog/score.py)", ""] + class_table(rows)
+    steps = defaultdict(list)
+    for r in rows:
+        for name, t in (r.get("steps") or {}).items():
+            steps[name].append(t)
+    if steps:
+        lines += ["", "## Median time per step, s", "", "| step | median |", "|---|---|"]
+        lines += [f"| {name} | {statistics.median(ts):.3f} |" for name, ts in steps.items()]
+    bad = [r for r in rows if not r["exact"]][:25]
+    if bad:
+        lines += ["", "## Some failures", ""]
+        for r in bad:
+            lines.append(f"- level {r['level']}, {r['k']} blocks, seed {r['seed']}: "
+                         + "; ".join(f"{c}: {why}" for c, why in r["failures"]))
+    lines += ["", f"![accuracy]({os.path.basename(args.out)}.png)", ""]
+    return lines
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--count", type=int, default=216, help="assemblies per noise level... in all")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--seed", type=int, default=1, help="first seed")
+    p.add_argument("--levels", default="0,1,2", help="noise levels, comma separated")
+    p.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                 "results", "accuracy"))
+    args = p.parse_args(argv)
+    levels = [float(x) if "." in x else int(x) for x in args.levels.split(",")]
+    # Spread the count over levels, more at the default level; k cycles 1..9.
+    tasks = []
+    for i in range(args.count):
+        lv = levels[i % len(levels)] if len(levels) > 1 else levels[0]
+        k = 1 + (i // len(levels)) % 9
+        tasks.append({"k": k, "seed": args.seed + i, "level": lv})
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    bar = Progress(len(tasks))
+    rows = []
+    t0 = time.monotonic()
+    if args.jobs > 1:
+        import multiprocessing as mp
+        with mp.get_context("forkserver").Pool(args.jobs) as pool:
+            for row in pool.imap_unordered(run_one, tasks):
+                rows.append(row)
+                bar.step(f"exact {_rate(rows):.0%}")
+    else:
+        for t in tasks:
+            rows.append(run_one(t))
+            bar.step(f"exact {_rate(rows):.0%}")
+    bar.close()
+    wall = time.monotonic() - t0
+    lines = report(rows, args, wall)
+    with open(args.out + ".md", "w") as fh:
+        fh.write("\n".join(lines))
+    with open(args.out + ".json", "w") as fh:
+        json.dump(rows, fh, indent=1)
+    plot(rows, args.out + ".png")
+    print("\n".join(lines[:12 + len(levels)]))
+    print(f"wrote {args.out}.md, .png, .json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

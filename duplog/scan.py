@@ -1,0 +1,411 @@
+"""The scan (thesis 7.2.4): four percepts -> the assembly representation, in-process.
+
+The steps, each the library function of the tool that the thesis's batch file
+pipes through:
+
+* step I a, percepts: camera.Frame -> (xyz, rgb) in camera mm (duplog.capture.percept; fnect);
+* step I b, integration: f, l, b, r -> p1 (duplog.integration.combine; pc);
+* step II, segmentation: p1 -> bin facts (duplog.segmentation.segment; filter);
+* step III, block grouping: bins -> 2x2 blocks, s1 (duplog.logic; form | probfilter);
+* step IV, assembly grouping: blocks -> d22/d24/d42, s2 (duplog.logic; form | probfilter).
+
+:func:`run_steps` runs I b to IV on percepts; :func:`simulate_and_scan` renders
+an assembly with the simulator first (the benchmark's and the demo's path);
+:func:`read_replay` reads a ``--replay`` directory (layout in the README:
+``front/ left/ back/ right/`` fakenect recordings, a capture-settings file,
+optionally octree settings and a ``calibration/`` recording);
+:func:`write_outputs` writes .ldr, .json and .ply on request.
+"""
+
+import os
+import time
+from dataclasses import dataclass, field
+
+from .errors import RecordingError, UsageError
+from .grid import VIEW_NAMES, VIEWS
+
+# Directory names of a --replay directory, by view.
+VIEW_DIRS = {v: VIEW_NAMES[v] for v in VIEWS}     # f -> front, l -> left, b -> back, r -> right
+CAPTURE_FILES = ("capture.toml", "capture.json")
+OCTREE_FILES = ("octree.toml", "octree.json")
+CALIBRATION_DIR = "calibration"
+FRAMES_PER_VIEW = 1
+
+
+@dataclass
+class ScanResult:
+    """What a scan produced, step by step.
+
+    percepts: view -> (xyz (n, 3) float32 camera mm, rgb (n, 3) uint8);
+    cloud: (xyz (N, 3) float32 octree coordinates, rgb (N, 3) uint8), p1;
+    bins: list of Bin (step II); blocks: list of d22 Block (step III, s1);
+    assembly: list of Block (step IV, s2); capture: the CaptureSettings used;
+    corrections: view -> integration.Correction; times: step -> seconds.
+    """
+
+    percepts: dict
+    cloud: tuple
+    bins: list
+    blocks: list
+    assembly: list
+    capture: object = None
+    corrections: dict = field(default_factory=dict)
+    times: dict = field(default_factory=dict)
+
+
+# --- the steps ----------------------------------------------------------------
+
+def frames_to_percepts(frames, threshold):
+    """view -> Frame (or list of Frames, averaged) -> view -> (xyz, rgb) in camera mm."""
+    from .capture import percept
+    out = {}
+    for v, f in frames.items():
+        out[v] = percept(f if isinstance(f, (list, tuple)) else [f], threshold)
+    return out
+
+
+def group_blocks(bins):
+    """Step III: list of Bin -> list of d22 Block (the block representation)."""
+    from . import logic
+    return logic.group_blocks(bins)
+
+
+def group_assembly(blocks):
+    """Step IV: list of d22 Block -> list of Block (the assembly representation)."""
+    from . import logic
+    return logic.group_assembly(blocks)
+
+
+def run_steps(percepts, capture=None, octree=None, refine=True):
+    """Steps I b to IV on percepts (view -> (xyz, rgb) camera mm); returns a ScanResult."""
+    from .integration import combine
+    from .segmentation import segment
+    from .settings import CaptureSettings, OctreeSettings
+    capture = capture or CaptureSettings()
+    octree = octree or OctreeSettings()
+    times = {}
+    t = time.perf_counter()
+    corrections = {}
+    cloud = combine(percepts, capture, refine=refine, corrections=corrections)
+    times["I b integration"] = _lap(t)
+    t = time.perf_counter()
+    bins = segment(cloud[0], cloud[1], octree)
+    times["II segmentation"] = _lap(t)
+    t = time.perf_counter()
+    blocks = group_blocks(bins)
+    times["III blocks"] = _lap(t)
+    t = time.perf_counter()
+    assembly = group_assembly(blocks)
+    times["IV assembly"] = _lap(t)
+    return ScanResult(percepts, cloud, bins, blocks, assembly, capture, corrections, times)
+
+
+def _lap(t):
+    return round(time.perf_counter() - t, 4)
+
+
+# --- the simulated Kinect -----------------------------------------------------
+
+LEVELS = ("clean", "default", "hard")
+
+
+def sim_options(level="default", seed=0, **changes):
+    """Simulator options of a difficulty level: a preset name or a number.
+
+    A preset ("clean", "default", "hard") is taken as it is.  A number scales
+    the default preset's noise, light change and misplacement: 0 is an ideal
+    sensor on a perfectly placed assembly, 1 the default (a real Kinect v1 in
+    a lit room, turned by hand), 2 twice as noisy and twice as misplaced.
+    """
+    from .kinect.simulator import SimOptions
+    if isinstance(level, str):
+        return SimOptions.preset(level, seed=seed, **changes)
+    base = SimOptions()
+    scaled = {}
+    for name in ("noise", "edge_jitter", "dropout", "light_jitter", "colour_variation",
+                 "rgb_noise", "tilt_jitter", "position_jitter", "misplacement", "rotation"):
+        scaled[name] = getattr(base, name) * float(level)
+    return SimOptions(seed=seed, **{**scaled, **changes})
+
+
+def simulated_capture(options, calibrate=True, frame=0):
+    """The capture settings a user would have: calibrated on the simulator's calibration percept.
+
+    With ``calibrate`` (and duplog.calibration present) the automatic
+    calibration estimates tilt and offsets from a percept of the grid with the
+    reference brick; otherwise the simulator's true settings are used.
+    """
+    truth = options.true_capture_settings()
+    if not calibrate:
+        return truth
+    try:
+        from . import calibration
+    except ImportError:
+        return truth
+    from .kinect.simulator import simulate_calibration
+    f = simulate_calibration(options, frame=frame)
+    return calibration.calibrate_frame(f, truth)
+
+
+def simulate_and_scan(blocks, seed=0, level="default", calibrate=True, refine=True,
+                      octree=None, options=None):
+    """Render an assembly from four sides with the simulator, then run the steps.
+
+    Returns the ScanResult; its ``times`` include the simulation.
+    """
+    from .kinect.simulator import Simulator
+    options = options or sim_options(level, seed=seed)
+    t = time.perf_counter()
+    capture = simulated_capture(options, calibrate)
+    frames = Simulator(blocks, options).scan()
+    percepts = frames_to_percepts(frames, capture.threshold)
+    sim_time = _lap(t)
+    result = run_steps(percepts, capture, octree, refine=refine)
+    result.times = {"I a simulation": sim_time, **result.times}
+    return result
+
+
+# --- replay directories ---------------------------------------------------------
+
+@dataclass
+class Replay:
+    """A --replay directory: recordings by view, settings, optional calibration."""
+
+    directory: str
+    views: dict                 # view -> recording directory
+    capture: object             # CaptureSettings
+    octree: object = None       # OctreeSettings or None
+    calibration: str = None     # recording directory of the calibration percept, or None
+
+
+def _first(directory, names):
+    for n in names:
+        p = os.path.join(directory, n)
+        if os.path.exists(p):
+            return p
+    return None
+
+
+def read_replay(directory):
+    """Check a --replay directory's layout and read its settings; returns a Replay."""
+    from .kinect.recording import check_recording
+    from .settings import CaptureSettings, OctreeSettings, load_settings
+    if not os.path.isdir(directory):
+        raise UsageError(f"--replay {directory}: no such directory: give one holding "
+                         f"front/ left/ back/ right/ recordings and capture.toml")
+    views = {}
+    missing = []
+    for v, name in VIEW_DIRS.items():
+        d = os.path.join(directory, name)
+        if os.path.isdir(d):
+            views[v] = d
+        else:
+            missing.append(name + "/")
+    if missing:
+        raise RecordingError(
+            f"--replay {directory} lacks {', '.join(missing)}: it needs the fakenect "
+            f"recordings front/ left/ back/ right/ (fnect --record)")
+    for d in views.values():
+        check_recording(d)
+    cap = _first(directory, CAPTURE_FILES)
+    if cap is None:
+        raise RecordingError(
+            f"--replay {directory} has no capture settings: save f1 there as capture.toml "
+            f"(the tilt and offsets the recordings were made with)")
+    capture = load_settings(cap, CaptureSettings)
+    octp = _first(directory, OCTREE_FILES)
+    octree = load_settings(octp, OctreeSettings) if octp else None
+    cal = os.path.join(directory, CALIBRATION_DIR)
+    calibration = cal if os.path.isdir(cal) else None
+    if calibration:
+        check_recording(calibration)
+    return Replay(directory, views, capture, octree, calibration)
+
+
+def replay_frames(recording, count=FRAMES_PER_VIEW):
+    """The first ``count`` frames of a fakenect recording, through Debian's fakenect library."""
+    from .kinect.sources import open_source
+    with open_source(f"replay:{recording}", count=count) as src:
+        got = list(src.frames(count))
+    if not got:
+        raise RecordingError(f"recording {recording} holds no frames: record it again")
+    return got
+
+
+def replay_percepts(rep, frames=FRAMES_PER_VIEW, calibrate=True):
+    """A Replay's percepts and capture settings: (CaptureSettings, view -> (xyz, rgb)).
+
+    With a calibration/ recording (and ``calibrate``) tilt and offsets are
+    estimated from its first frame (duplog.calibration) before the views are read.
+    """
+    capture = rep.capture
+    if calibrate and rep.calibration:
+        from . import calibration
+        [f] = replay_frames(rep.calibration, 1)
+        capture = calibration.calibrate_frame(f, capture)
+    frames_by_view = {v: replay_frames(d, frames) for v, d in rep.views.items()}
+    return capture, frames_to_percepts(frames_by_view, capture.threshold)
+
+
+def scan_replay(directory, frames=FRAMES_PER_VIEW, calibrate=True, refine=True, octree=None):
+    """Read a --replay directory and scan it in-process; returns (Replay, ScanResult)."""
+    rep = read_replay(directory)
+    capture, percepts = replay_percepts(rep, frames, calibrate)
+    return rep, run_steps(percepts, capture, octree or rep.octree, refine=refine)
+
+
+def write_replay(directory, blocks, options, frames=1, calibration=True):
+    """Write a --replay directory of a simulated scan (recordings, capture.toml, calibration/)."""
+    from .kinect.recording import write_recording
+    from .kinect.simulator import Simulator, simulate_calibration
+    from .settings import CaptureSettings, save_settings
+    os.makedirs(directory, exist_ok=True)
+    sim = Simulator(blocks, options)
+    for v, name in VIEW_DIRS.items():
+        write_recording(os.path.join(directory, name), [sim.render(v, i) for i in range(frames)])
+    if calibration:
+        write_recording(os.path.join(directory, CALIBRATION_DIR), [simulate_calibration(options)])
+        capture = CaptureSettings()          # as shipped: calibration/ corrects it
+    else:
+        capture = options.true_capture_settings()
+    save_settings(capture, os.path.join(directory, "capture.toml"))
+    return directory
+
+
+# --- through the register -------------------------------------------------------
+
+def _read_settings(reg, name, type_):
+    h = reg.settings(name, type_)
+    try:
+        return h, h.read()
+    except BaseException:
+        h.close()
+        raise
+
+
+def capture_views(reg, capture="f1", frames=None, prompt=None, views=VIEWS):
+    """Step I a through the register: one percept per view into clouds f, l, b, r.
+
+    The source is the one in capture settings ``capture``.  For a live Kinect,
+    ``prompt(view)`` is called before each view (to tell the user to turn the
+    assembly and wait for Enter); the simulator renders each view itself.
+    A ``replay:DIR`` source must be a --replay directory (see scan_replay).
+    Returns view -> number of points.
+    """
+    from .capture import capture_percept
+    from .kinect.sources import parse_source
+    h, s = _read_settings(reg, capture, "capture")
+    h.close()
+    kind, _arg = parse_source(s.source)
+    if kind == "replay":
+        raise UsageError(
+            f"capture settings {capture} replay {s.source}: scan a recorded scan with "
+            f"--replay DIR (DIR holding front/ left/ back/ right/)")
+    counts = {}
+    for v in views:
+        if kind == "kinect" and prompt is not None:
+            prompt(v)
+        counts[v] = capture_percept(reg, capture, into=v, frames=frames)
+    return counts
+
+
+def write_percepts(reg, percepts):
+    """Write percepts (view -> (xyz, rgb)) into the register's clouds f, l, b, r."""
+    for v, (xyz, rgb) in percepts.items():
+        h = reg.cloud(v)
+        try:
+            h.write(xyz, rgb)
+        finally:
+            h.close()
+
+
+def read_percepts(reg, views=VIEWS):
+    """The register's clouds f, l, b, r -> view -> (xyz, rgb)."""
+    out = {}
+    for v in views:
+        h = reg.cloud(v)
+        try:
+            out[v] = h.read()
+        finally:
+            h.close()
+    return out
+
+
+def steps_through_register(reg, capture="f1", octree="o1", cloud="p1", blocks="s1",
+                           assembly="s2", refine=True, views=VIEWS):
+    """Steps I b to IV on the register's percepts, writing p1, o1's annex, s1 and s2.
+
+    Returns the ScanResult.  Everything is computed before anything is
+    written, so a step that fails leaves the register as it was.
+    """
+    from .representation import format_facts
+    hc, cap = _read_settings(reg, capture, "capture")
+    hc.close()
+    ho, octs = _read_settings(reg, octree, "octree")
+    try:
+        # Open every target first: a missing structure fails before any work.
+        targets = [reg.cloud(cloud), reg.string(blocks), reg.string(assembly)]
+        try:
+            result = run_steps(read_percepts(reg, views), cap, octs, refine=refine)
+            targets[0].write(*result.cloud)
+            ho.write_annex(format_facts(result.bins))
+            targets[1].write(format_facts(result.blocks))
+            targets[2].write(format_facts(result.assembly))
+        finally:
+            for t in targets:
+                t.close()
+    finally:
+        ho.close()
+    return result
+
+
+def replay_into_register(reg, directory, capture="f1", octree="o1", frames=FRAMES_PER_VIEW,
+                         calibrate=True):
+    """A --replay directory into the register: its settings into f1 (and o1), percepts into f, l, b, r.
+
+    Returns the Replay.
+    """
+    rep = read_replay(directory)
+    cap, percepts = replay_percepts(rep, frames, calibrate)
+    h = reg.settings(capture, "capture")
+    try:
+        h.write(cap)
+    finally:
+        h.close()
+    if rep.octree is not None:
+        h = reg.settings(octree, "octree")
+        try:
+            h.write(rep.octree)
+        finally:
+            h.close()
+    write_percepts(reg, percepts)
+    return rep
+
+
+# --- outputs ------------------------------------------------------------------
+
+def write_outputs(result, ldr=None, json_path=None, ply=None):
+    """Write the assembly as LDraw and JSON, and the combined cloud p1 as PLY, on request."""
+    written = []
+    if ldr:
+        from .formats import to_ldraw
+        _write_text(ldr, to_ldraw(result.assembly))
+        written.append(ldr)
+    if json_path:
+        from .formats import to_json
+        _write_text(json_path, to_json(result.assembly))
+        written.append(json_path)
+    if ply:
+        from .register.cloudfile import save_cloud
+        save_cloud(ply, *result.cloud)
+        written.append(ply)
+    return written
+
+
+def _write_text(path, text):
+    from .errors import FileFormatError
+    try:
+        with open(path, "w") as fh:
+            fh.write(text)
+    except OSError as exc:
+        raise FileFormatError(f"cannot write {path}: {exc.strerror}") from None
