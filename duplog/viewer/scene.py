@@ -268,6 +268,19 @@ class Scene:
             self.plotter.remove_actor(actor, render=False)
             del self._helpers[name]
 
+    def set_frame(self, frame, bin_size=None):
+        """Switch between the "model" and "camera" frames (helpers and camera follow)."""
+        changed = frame != self.frame or (bin_size is not None and tuple(bin_size) != self.bin_size)
+        if not changed:
+            return
+        self.frame = frame
+        if bin_size is not None and tuple(bin_size) != self.bin_size:
+            self.bin_size = tuple(bin_size)
+            for name in list(self._helpers):
+                self.plotter.remove_actor(self._helpers.pop(name), render=False)
+        self.apply(self.settings)
+        self.reset_camera()
+
     def helpers(self):
         """Names of the helpers shown: some of "plane", "lines", "cubes"."""
         return sorted(self._helpers)

@@ -1,0 +1,75 @@
+"""vis -r / vis -s: start a detached dvis process for visualization settings, and stop it.
+
+``start_viewer`` checks what it can before spawning (the settings exist, no
+viewer of them runs already, a display exists), starts ``tools/dvis NAME`` in
+a session of its own (so it outlives the shell's vis, and several run at
+once), and waits until the viewer has set the settings' running flag - or has
+died, in which case its one-line error becomes vis's.  ``stop_viewer`` clears
+the flag; every viewer of those settings notices within a poll and exits.
+
+No numpy, no pyvista: vis stays light.
+"""
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+from ..errors import ViewerError
+from . import backend
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+DVIS = os.path.join(ROOT, "tools", "dvis")
+START_TIMEOUT = 60.0
+
+
+def start_viewer(reg, name, extra_args=(), timeout=START_TIMEOUT, out=None):
+    """Start ``dvis NAME`` detached; return 0 once it runs (ViewerError if it cannot)."""
+    out = out or sys.stdout
+    h = reg.settings(name, "visualization")
+    try:
+        rec = h.read()
+        if rec.running:
+            raise ViewerError(
+                f"{name} is shown by a viewer already: stop it first (tools/vis -s {name}); "
+                f"if none is open any more, clear the flag: tools/vis {name} --set running=no")
+        if "--screenshot" not in extra_args:
+            backend.choose(False, env=dict(os.environ))     # no display: say so, start nothing
+        args = [DVIS, name, "--register", reg.name, *extra_args]
+        log = tempfile.TemporaryFile(mode="w+b")
+        env = dict(os.environ, DUPLOG_REGISTER=reg.name)
+        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=log, start_new_session=True, env=env, close_fds=True)
+        deadline = time.monotonic() + timeout
+        version = h.version
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                log.seek(0)
+                lines = [x for x in log.read().decode("utf-8", "replace").splitlines() if x.strip()]
+                why = lines[-1] if lines else f"it exited with status {proc.returncode}"
+                raise ViewerError(f"the viewer of {name} did not start: {why}")
+            if h.read().running:
+                print(f"viewer of {name} (showing {rec.structure}) runs as pid {proc.pid}; "
+                      f"stop it with tools/vis -s {name}", file=out)
+                return 0
+            version = h.wait(version, timeout=0.1)
+        print(f"viewer of {name} started as pid {proc.pid}, still starting up", file=out)
+        return 0
+    finally:
+        h.close()
+
+
+def stop_viewer(reg, name, out=None):
+    """Clear NAME.running: its viewers close.  Returns 0 (also when none ran)."""
+    out = out or sys.stdout
+    h = reg.settings(name, "visualization")
+    try:
+        if not h.read().running:
+            print(f"no viewer of {name} is running", file=out)
+            return 0
+        h.update(running=False)
+        print(f"viewer of {name} told to stop", file=out)
+        return 0
+    finally:
+        h.close()

@@ -1,0 +1,248 @@
+"""The viewer loop: watch a visualization settings structure and what it shows, redraw on change.
+
+A :class:`Viewer` polls two cheap version integers (thesis 6.2.3): that of its
+visualization settings (window size, background, helpers, the structure
+shown, the running flag) and that of the structure shown.  Whatever changed is
+read once and redrawn; versions skipped while a frame was drawing are simply
+never drawn (the newest data always wins).
+
+What it draws, by the type of the structure shown:
+
+* point cloud: coloured points (f, l, b, r in the camera frame, seen from the
+  camera; any other cloud, p1, in octree coordinates, drawn in model mm);
+* octree settings (o1): the bins of the latest segmentation (the bin facts in
+  the structure's annex, written by filter) as boxes of o1's dx x dy x dz in
+  o1's qualitative colours; ``oct --change o1`` redraws;
+* string (s1, s2): block facts as Duplo bricks, or bin facts as boxes.
+
+Running: :meth:`Viewer.run_window` (an interactive window; a repeating VTK
+timer polls, mouse rotation/zoom/pan as pyvista gives them) and
+:meth:`Viewer.run_offscreen` (render to a PNG; ``live`` keeps rewriting it on
+every change).  A viewer that set ``running`` stops when someone clears it
+(``vis -s``), and clears it when it ends.
+"""
+
+import signal
+import sys
+import time
+
+from ..errors import RegisterError, RepresentationError, TornWriteError, ViewerError
+from ..grid import DX, DY, DZ, VIEWS
+from ..register.paths import article
+from ..representation import Bin, parse_bins, parse_facts
+from .scene import DEFAULT_MAX_POINTS, Scene
+
+DRAWABLE = ("pointcloud", "octree", "string")
+POLL_SECONDS = 0.005
+
+
+class StopViewer(Exception):
+    """The viewer's running flag was cleared (or SIGTERM came): end the loop."""
+
+
+def frame_of(name, type_):
+    """'camera' for the percepts (f, l, b, r), else 'model'."""
+    return "camera" if type_ == "pointcloud" and name in VIEWS else "model"
+
+
+class Viewer:
+    """dvis for visualization settings ``name`` of Register ``reg``.
+
+    Raises UnknownStructureError / WrongTypeError for ``name`` itself and
+    ViewerError when the structure it shows is missing or cannot be drawn.
+    """
+
+    def __init__(self, reg, name, offscreen=True, max_points=DEFAULT_MAX_POINTS):
+        self.reg = reg
+        self.name = name
+        self.vis = reg.settings(name, "visualization")
+        self.vis_version = self.vis.version
+        self.record = self.vis.read()
+        self.target = None
+        self.target_version = None
+        self.owns_running = False
+        self.redraws = 0
+        self.problem = None
+        self._bind(self.record.structure)          # fail before opening a window
+        self.scene = Scene(self.record, frame_of(self.target.name, self.target.type),
+                           offscreen=offscreen, max_points=max_points)
+        self.draw()
+
+    # -- what is shown -------------------------------------------------------
+    def _bind(self, structure):
+        from ..errors import UnknownStructureError
+        try:
+            kind = self.reg.type_of(structure)
+        except UnknownStructureError:
+            raise ViewerError(
+                f"{self.name} shows {structure!r}, which register {self.reg.name!r} does not hold: "
+                f"create it (tools/datalab) or show another (tools/vis {self.name} --set "
+                f"structure=p1)") from None
+        if kind not in DRAWABLE:
+            raise ViewerError(
+                f"{self.name} shows {structure}, {article(kind)} settings structure, which dvis "
+                f"cannot draw: show a point cloud, the octree settings or a string "
+                f"(tools/vis {self.name} --set structure=p1)")
+        if self.target is not None:
+            self.target.close()
+        self.target = self.reg.open(structure)
+        self.target_version = None
+
+    def draw(self):
+        """Read the structure shown and put it into the scene (no render)."""
+        t = self.target
+        self.target_version = t.version
+        problem = None
+        try:
+            if t.type == "pointcloud":
+                xyz, rgb = t.read()
+                self.scene.set_frame(frame_of(t.name, t.type), (DX, DY, DZ))
+                self.scene.show_cloud(xyz, rgb)
+            elif t.type == "octree":
+                rec = t.read()
+                self.scene.set_frame("model", (rec.dx, rec.dy, rec.dz))
+                try:
+                    bins = parse_bins(t.read_annex())
+                except RepresentationError as exc:
+                    bins, problem = [], f"{t.name}: no segmentation to draw ({exc})"
+                self.scene.show_bins(bins, rec.colours(), (rec.dx, rec.dy, rec.dz))
+            else:
+                self.scene.set_frame("model", (DX, DY, DZ))
+                try:
+                    facts = parse_facts(t.read())
+                except RepresentationError as exc:
+                    facts, problem = [], f"{t.name}: not a representation ({exc})"
+                blocks = [f for f in facts if not isinstance(f, Bin)]
+                if blocks or not facts:
+                    self.scene.show_blocks(blocks)
+                else:
+                    self.scene.show_bins(facts)
+        except TornWriteError:
+            problem = f"{t.name}: its last writer died mid-write; waiting for the next write"
+            self.scene.clear()
+        self._problem(problem)
+
+    def _problem(self, text):
+        if text != self.problem:
+            self.problem = text
+            self.scene.message(text)
+            if text:
+                print(f"dvis {self.name}: {text}", file=sys.stderr)
+
+    # -- the loop --------------------------------------------------------------
+    def poll(self):
+        """Take in what changed; returns True when the scene was redrawn (rendered).
+
+        Raises StopViewer when this viewer's running flag was cleared.
+        """
+        changed = False
+        v = self.vis.version
+        if v != self.vis_version:
+            self.vis_version = v
+            rec = self.vis.read()
+            if self.owns_running and not rec.running:
+                raise StopViewer()
+            if rec.structure != self.record.structure:
+                try:
+                    self._bind(rec.structure)
+                except ViewerError as exc:
+                    self.scene.clear()
+                    self._problem(str(exc))
+            self.scene.apply(rec)
+            self.record = rec
+            changed = True
+        if self.target is not None and self.target.version != self.target_version:
+            self.draw()
+            changed = True
+        if changed:
+            self.scene.render()
+            self.redraws += 1
+        return changed
+
+    def mark_running(self):
+        """Set the running flag (vis -s clears it to stop this viewer)."""
+        self.record = self.vis.update(running=True)
+        self.vis_version = self.vis.version
+        self.owns_running = True
+
+    def finish(self):
+        """Clear the running flag if this viewer set it; close the handles."""
+        if self.owns_running:
+            self.owns_running = False
+            try:
+                if self.vis.read().running:
+                    self.vis.update(running=False)
+            except RegisterError:
+                pass            # the register went away: nothing to clear
+        for h in (self.target, self.vis):
+            if h is not None:
+                try:
+                    h.close()
+                except Exception:
+                    pass
+
+    def run_offscreen(self, path, live=False):
+        """Render to ``path`` (PNG); with ``live``, rewrite it on every change until stopped."""
+        self.scene.save(path)
+        if not live:
+            return
+        with _sigterm_stops():
+            try:
+                while True:
+                    if self.poll():
+                        self.scene.save(path)
+                    else:
+                        time.sleep(POLL_SECONDS)
+            except StopViewer:
+                return
+
+    def run_window(self, interval_ms=20):
+        """Open the window and poll from a repeating VTK timer until closed or stopped."""
+        p = self.scene.plotter
+        stopped = []
+
+        def tick(*_):
+            try:
+                if self.poll():
+                    p.render()
+            except StopViewer:
+                stopped.append(True)
+                p.iren.interactor.TerminateApp()
+            except Exception as exc:             # never let a callback die silently
+                stopped.append(exc)
+                p.iren.interactor.TerminateApp()
+
+        with _sigterm_stops():
+            try:
+                p.show(title=f"dvis {self.name}: {self.record.structure}", auto_close=False,
+                       interactive_update=True)
+                p.iren.add_observer("TimerEvent", tick)
+                p.iren.create_timer(interval_ms)
+                p.iren.start()
+            except StopViewer:
+                pass
+        for s in stopped:
+            if isinstance(s, Exception):
+                raise s
+
+    def close(self):
+        self.finish()
+        self.scene.close()
+
+
+class _sigterm_stops:
+    """Within: SIGTERM raises StopViewer (so the running flag is cleared on kill)."""
+
+    def __enter__(self):
+        def handler(signum, frame):
+            raise StopViewer()
+        try:
+            self.old = signal.signal(signal.SIGTERM, handler)
+        except ValueError:          # not the main thread
+            self.old = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.old is not None:
+            signal.signal(signal.SIGTERM, self.old)
+        return False
