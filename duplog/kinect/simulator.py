@@ -133,8 +133,8 @@ class SimOptions(Record):
         """
         pose = self.camera_pose()
         ox, oy, oz = pose.offsets()
-        return CaptureSettings(tilt=round(pose.tilt, 6), ox=round(ox, 4), oy=round(oy, 4),
-                               oz=round(oz + push, 4), **fields)
+        return CaptureSettings(tilt=round(pose.tilt, 4), ox=round(ox, 2), oy=round(oy, 2) + 0.0,
+                               oz=round(oz + push, 2), **fields)
 
     def assembly_pose(self, view):
         """Misplacement of the assembly in view ``view``: (dx mm, dz mm, rotation deg)."""

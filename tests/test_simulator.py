@@ -1,0 +1,280 @@
+"""The Kinect v1 simulator: geometry, noise, shadows, colour, determinism, the sim source."""
+
+import math
+
+import numpy as np
+import pytest
+
+from duplog.errors import DuplogError, FileFormatError, ValidationError
+from duplog.kinect import camera
+from duplog.kinect.camera import NO_DATA, frame_points, raw_to_mm
+from duplog.kinect.scene import AssemblyScene, PLATE_HALF
+from duplog.kinect.simulator import (SIGMA_AT_650, CameraPose, SimOptions, SimSource, Simulator,
+                                     simulate_calibration, simulate_scan, simulate_view)
+from duplog.representation import Block
+from duplog.settings import CaptureSettings, OctreeSettings
+
+CLEAN = SimOptions.preset("clean")
+# Realistic noise and light, but the Kinect and the assembly exactly where they should be.
+PLACED = SimOptions(tilt_jitter=0.0, position_jitter=0.0, misplacement=0.0, rotation=0.0)
+
+
+def overhead(height=700.0):
+    """A camera straight above the grid centre, looking down at the plate ``height`` mm away."""
+    return CameraPose(90.0, (0.0, height, 0.0))
+
+
+def world_points(sim, frame):
+    """(xyz world mm, rgb) of a frame's pixels with depth."""
+    xyz, rgb = frame_points(frame.depth, frame.rgb)
+    return sim.pose.to_world(xyz), rgb
+
+
+def model_points(sim, frame, view):
+    """A frame's points in model coordinates of the assembly in ``view`` (misplacement undone)."""
+    w, rgb = world_points(sim, frame)
+    M, m = sim.assembly_transform(view)
+    return (w - m) @ M, rgb
+
+
+def distance_to_bricks(blocks, pts):
+    """(n,) distance (mm) of model points to the brick meshes."""
+    import open3d as o3d
+    scene = AssemblyScene(blocks).scene
+    return scene.compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy()
+
+
+# --- depth ------------------------------------------------------------------
+
+def test_flat_plane_at_known_distance_within_quantisation():
+    sim = Simulator([], CLEAN, pose=overhead(700.0))
+    z = raw_to_mm(sim.render("f").depth)
+    centre = z[200:280, 280:400]                    # all on the plate, 700 mm away
+    assert np.isfinite(centre).all()
+    step = 0.0031 * 0.7 ** 2 * 1000                 # one raw step at 0.7 m, mm
+    assert np.abs(centre - 700.0).max() <= step / 2 + 0.05
+
+
+def test_flat_plane_noise_grows_with_distance_squared():
+    stds = {}
+    for h in (650.0, 1000.0):
+        sim = Simulator([], PLACED, pose=overhead(h))
+        zs = np.stack([raw_to_mm(sim.render("f", frame=k).depth)[220:260, 300:380] for k in range(3)])
+        ok = np.isfinite(zs)
+        assert ok.mean() > 0.97                     # a few pixels drop out at random
+        err = zs[ok] - h
+        assert abs(np.median(err)) < 0.8            # no bias beyond one quantisation step
+        stds[h] = err.std()
+    # sigma_z ~ 1.45 mm at 0.65 m (plus quantisation); about (1000/650)^2 = 2.4 times at 1 m
+    assert 0.8 * SIGMA_AT_650 < stds[650.0] < 1.4 * SIGMA_AT_650
+    assert 1.8 < stds[1000.0] / stds[650.0] < 3.0
+
+
+def test_single_brick_points_lie_on_its_visible_faces():
+    blocks = [Block("d22", -1, -1, 0, "r")]
+    sim = Simulator(blocks, PLACED)
+    pts, _ = model_points(sim, sim.render("f"), "f")
+    near = pts[(np.abs(pts[:, 0]) < 25) & (np.abs(pts[:, 2]) < 25) & (pts[:, 1] > 2.0)]
+    assert len(near) > 500
+    d = distance_to_bricks(blocks, near)
+    assert np.median(d) < 1.5 and np.percentile(d, 95) < 4.0
+    front = near[(near[:, 2] < -12) & (near[:, 1] < 17)]
+    top = near[(near[:, 1] > 17) & (np.abs(near[:, 2]) < 12)]
+    back = near[(near[:, 2] > 12) & (near[:, 1] < 17) & (np.abs(near[:, 0]) < 12)]
+    assert len(front) > 250 and len(top) > 100
+    assert np.median(front[:, 2]) == pytest.approx(-15.85, abs=1.5)
+    assert len(back) == 0                            # the back face is hidden
+
+
+@pytest.mark.parametrize("view", ["l", "b", "r"])
+def test_views_show_the_assembly_turned(view):
+    blocks = [Block("d42", 1, -3, 0, "b")]           # off centre, so a wrong turn shows
+    sim = Simulator(blocks, PLACED)
+    frame = sim.render(view)
+    pts, _ = model_points(sim, frame, view)
+    above = pts[pts[:, 1] > 3.0]
+    d = distance_to_bricks(blocks, above)
+    on = d < 4.0
+    assert on.sum() > 500 and on.mean() > 0.97
+    # and the turn is really there: the unturned model would not fit
+    w, _ = world_points(sim, frame)
+    d0 = distance_to_bricks(blocks, w[w[:, 1] > 3.0])
+    assert (d0 < 4.0).mean() < 0.5
+
+
+def test_misplacement_moves_the_assembly_by_its_recorded_pose():
+    blocks = [Block("d22", -1, -1, 0, "y")]
+    opts = SimOptions(misplacement=6.0, rotation=5.0, seed=3)
+    sim = Simulator(blocks, opts)
+    dx, dz, beta = opts.assembly_pose("f")
+    assert math.hypot(dx, dz) > 1.0
+    frame = sim.render("f")
+    pts, _ = model_points(sim, frame, "f")           # the recorded pose undone
+    above = pts[pts[:, 1] > 3.0]
+    assert np.percentile(distance_to_bricks(blocks, above), 90) < 4.0
+    w, _ = world_points(sim, frame)                  # the brick centre moved by (dx, dz)
+    top = w[(w[:, 1] > 17) & (w[:, 1] < 20)]
+    assert np.median(top[:, 0]) == pytest.approx(dx, abs=3.0)
+
+
+def test_projector_shadow_band_on_the_predicted_side():
+    # The projector sits 75 mm to the camera's left (-x): the band without depth
+    # falls right of a near edge in the image (+u), none on its left.
+    blocks = [Block("d22", -1, -3, 1, "g"), Block("d22", -1, -3, 0, "g")]   # a tower
+    shadowed = Simulator(blocks, CLEAN).render("f").depth
+    lit = Simulator(blocks, CLEAN.with_changes(shadows=False)).render("f").depth
+    empty = Simulator([], CLEAN.with_changes(shadows=False)).render("f").depth
+    near = (lit.astype(int) < empty.astype(int) - 3) & (lit != NO_DATA)   # the tower's pixels
+    cols, rows = np.flatnonzero(near.any(axis=0)), np.flatnonzero(near.any(axis=1))
+    u_left, u_right = cols.min(), cols.max()
+    lost = (shadowed == NO_DATA) & (lit != NO_DATA)
+    window = np.zeros_like(lost)                      # around the tower (far away the
+    window[rows.min():rows.max() + 1, max(0, u_left - 40):u_right + 40] = True  # table grazes)
+    lost &= window
+    assert lost.sum() > 200
+    lost_u = np.nonzero(lost)[1]
+    assert (lost_u > u_right - 2).mean() > 0.9        # beside the right edge ...
+    assert (lost_u < u_left).sum() == 0               # ... and nothing on the left
+    # the band is about b * (1/z_near - 1/z_far) * fx pixels wide
+    z = raw_to_mm(lit)
+    rows = np.flatnonzero(lost.sum(axis=1) > 3)
+    r = rows[len(rows) // 2]
+    width = lost[r].sum()
+    z_near = np.nanmin(z[r][near[r]])
+    z_far = np.nanmedian(z[r][u_right + width + 2: u_right + width + 12])
+    predicted = camera.PROJECTOR_BASELINE_MM * (1 / z_near - 1 / z_far) * camera.DEPTH.fx
+    assert width == pytest.approx(predicted, rel=0.35, abs=2)
+
+
+def test_missing_pixels_beyond_the_table_and_too_near():
+    depth = Simulator([], PLACED).render("f").depth
+    assert (depth[-5:] == NO_DATA).all()              # the table right under the Kinect: too near
+    assert (depth[:5] == NO_DATA).mean() > 0.9        # beyond the table
+    assert (depth[230:260] != NO_DATA).mean() > 0.95  # the grid surface
+
+
+# --- colour -----------------------------------------------------------------
+
+def test_brick_colours_come_back_through_colour_registration():
+    blocks = [Block("d22", -4, -1, 0, "r"), Block("d22", -2, -1, 0, "g"),
+              Block("d22", 0, -1, 0, "b"), Block("d22", 2, -1, 0, "y")]
+    sim = Simulator(blocks, PLACED)
+    pts, rgb = model_points(sim, sim.render("f"), "f")
+    refs = OctreeSettings().colours()
+    names = list(refs)
+    ref = np.array([refs[c] for c in names], float)
+    for b in blocks:
+        x0 = b.x * 15.85
+        sel = (pts[:, 0] > x0 + 4) & (pts[:, 0] < x0 + 27) & (pts[:, 1] > 3) & (pts[:, 2] < -10)
+        assert sel.sum() > 100
+        med = np.median(rgb[sel].astype(float), axis=0)
+        nearest = names[int(np.argmin(((ref - med) ** 2).sum(axis=1)))]
+        assert nearest == b.c, (b, med)
+    red = rgb[(pts[:, 0] > -59) & (pts[:, 0] < -40) & (pts[:, 1] > 3) & (pts[:, 2] < -10)]
+    assert np.median(red[:, 0].astype(int) - np.maximum(red[:, 1], red[:, 2])) > 100
+
+
+def test_light_options_change_the_image():
+    blocks = [Block("d22", -1, -1, 0, "b")]
+    bright = Simulator(blocks, PLACED).render("f").rgb.astype(float)
+    dim = Simulator(blocks, PLACED.with_changes(light=0.4)).render("f").rgb.astype(float)
+    warm = Simulator(blocks, PLACED.with_changes(colour_temperature=2500.0, white_balance=0.0)
+                     ).render("f").rgb.astype(float)
+    assert dim.mean() < 0.8 * bright.mean()
+    # warm light: more red than blue on the neutral table
+    table = (slice(380, 440), slice(100, 540))
+    assert warm[table][..., 0].mean() - warm[table][..., 2].mean() > \
+        bright[table][..., 0].mean() - bright[table][..., 2].mean() + 20
+
+
+# --- determinism, options, pose ---------------------------------------------
+
+def test_same_seed_same_frames_other_seed_or_frame_differs():
+    blocks = [Block("d24", 0, -2, 0, "r")]
+    a = simulate_view(blocks, "l", SimOptions(seed=5))
+    b = simulate_view(blocks, "l", SimOptions(seed=5))
+    assert np.array_equal(a.depth, b.depth) and np.array_equal(a.rgb, b.rgb)
+    c = simulate_view(blocks, "l", SimOptions(seed=6))
+    assert not np.array_equal(a.depth, c.depth)
+    d = simulate_view(blocks, "l", SimOptions(seed=5), frame=1)
+    assert not np.array_equal(a.depth, d.depth)
+    # the noise is re-drawn, the pose is not: averaged, the frames agree
+    za, zd = raw_to_mm(a.depth), raw_to_mm(d.depth)
+    both = np.isfinite(za) & np.isfinite(zd)
+    assert np.median(np.abs(za[both] - zd[both])) < 2.5
+
+
+def test_scan_has_four_views_with_frames_of_the_kinect_format():
+    frames = simulate_scan([Block("d22", 0, 0, 0, "g")], SimOptions(seed=1))
+    assert list(frames) == ["f", "l", "b", "r"]
+    for f in frames.values():
+        assert f.depth.dtype == np.uint16 and f.depth.shape == (480, 640)
+        assert f.depth.max() <= NO_DATA and f.rgb.dtype == np.uint8
+        assert f.tilt == pytest.approx(-22.0, abs=1.0)     # libfreenect: negative = down
+        ax, ay, az = f.accel
+        assert math.degrees(math.atan2(-az, ay)) == pytest.approx(22.0, abs=1.5)
+
+
+def test_true_capture_settings_are_the_defaults_without_jitter():
+    assert CLEAN.true_capture_settings() == CaptureSettings()
+
+
+def test_true_capture_settings_align_the_grid_surface():
+    opts = SimOptions(seed=11, tilt_jitter=1.0, position_jitter=5.0)
+    cs = opts.true_capture_settings()
+    assert abs(cs.tilt - 22.0) > 0.01
+    frame = simulate_calibration(opts)
+    xyz, _ = frame_points(frame.depth, frame.rgb)
+    t = math.radians(cs.tilt)
+    R = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+    p = (xyz + np.array([cs.ox, cs.oy, cs.oz - 4.0])) @ R.T       # undo the push: the true surface
+    plate = p[(np.abs(p[:, 0]) < PLATE_HALF - 5) & (np.abs(p[:, 2] - 60) < 25)]
+    assert len(plate) > 1000 and abs(np.median(plate[:, 1])) < 0.5
+    front = p[(np.abs(p[:, 0]) < 12) & (p[:, 1] > 3) & (p[:, 1] < 16)]   # the reference brick's front
+    assert len(front) > 100
+    assert np.median(front[:, 0]) == pytest.approx(0.0, abs=1.0)
+    assert np.median(front[:, 2]) == pytest.approx(-15.85, abs=1.0)
+
+
+def test_options_are_validated():
+    with pytest.raises(ValidationError):
+        SimOptions(noise=-1.0)
+    with pytest.raises(ValidationError):
+        SimOptions(seed=1.5)
+    with pytest.raises(ValidationError, match="preset"):
+        SimOptions.preset("impossible")
+    assert SimOptions().set_text("noise=2").noise == 2.0
+    assert SimOptions.preset("hard").noise > SimOptions().noise > CLEAN.noise
+    with pytest.raises(ValidationError, match="view"):
+        simulate_view([], "x")
+
+
+# --- the sim source -----------------------------------------------------------
+
+def test_sim_source_streams_fresh_frames_of_the_demo(tmp_path):
+    with SimSource.from_settings(CaptureSettings(source="sim:demo"), SimOptions(seed=2), fps=1000) as src:
+        a, b = src.frame(), src.frame()
+        assert not np.array_equal(a.depth, b.depth)
+        assert (a.depth != NO_DATA).mean() > 0.3
+        src.view = "b"
+        c = src.frame()
+    assert src.closed
+    with pytest.raises(DuplogError):
+        src.frame()
+    # an assembly file works too, and the same seed gives the same first frame
+    f = tmp_path / "a.pl"
+    f.write_text("d22(0,0,0,r).\nd42(-2,-2,0,b).\n")
+    s1 = SimSource.from_spec(f"sim:{f}", SimOptions(seed=2), fps=1000)
+    s2 = SimSource.from_spec(f"sim:{f}", SimOptions(seed=2), fps=1000)
+    assert np.array_equal(s1.frame().rgb, s2.frame().rgb)
+    assert not np.array_equal(c.rgb, a.rgb)
+
+
+def test_sim_source_bad_assembly_is_one_clear_error(tmp_path):
+    with pytest.raises(FileFormatError, match="sim:demo"):
+        SimSource.from_spec(f"sim:{tmp_path / 'missing.pl'}")
+    bad = tmp_path / "bad.pl"
+    bad.write_text("d22(0,0,0,r). :- halt.\n")
+    with pytest.raises(DuplogError) as info:
+        SimSource.from_spec(f"sim:{bad}")
+    assert "\n" not in str(info.value)
