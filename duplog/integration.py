@@ -303,24 +303,28 @@ def estimate_shift(studs, faces, min_points=40):
     studs: (k, 3) stud-top points (their centres belong on bin centres);
     faces: (j, 3) points of the faces facing the camera (on bin boundaries
     in z).  x comes from the studs; z from the faces when there are at
-    least 5 * min_points of them (their depth sampling is much finer than
-    the stud tops', seen at a slant), else from the studs.  Within +-DX/2;
+    least 30 of them, else from the studs: seen at a slant, stud tops are
+    sampled coarsely in depth and their near edges are lost at grazing
+    incidence (a bias of 2 to 4 mm in simulated scans), while the faces'
+    points lie on their planes, with noise in depth only.  Within +-DX/2;
     0 where there is too little to go on.
     """
     sx = sz = 0.0
     if len(studs) >= min_points:
         sx = -lattice_offset(studs[:, 0], DX, 0.5)
         sz = -lattice_offset(studs[:, 2], DZ, 0.5)
-    if len(faces) >= 5 * min_points:
+    if len(faces) >= 30:
         sz = -lattice_offset(faces[:, 2], DZ, 0.0)
     return sx, sz
 
 
-def refine_view(q, capture):
+def refine_view(q, capture, studs=False):
     """The Correction (turn, shift) that lines one levelled view up with grid G.
 
     q: (n, 3) levelled points of the view (mm, offsets and push applied);
     capture: the CaptureSettings that levelled it (for the camera centre).
+    With ``studs``, returns (Correction, stud-top points (k, 3) corrected, in
+    the view's frame).
     """
     turn = estimate_turn(q)
     r = tilt_rotation(capture.tilt)
@@ -331,10 +335,52 @@ def refine_view(q, capture):
         yaw = yaw_rotation(turn)
         p = p @ yaw.T.astype(np.float32)
         cam = yaw @ cam
-    sx, sz = estimate_shift(stud_tops(p, cam), front_faces(p))
-    return Correction(turn, sx, sz)
+    tops = stud_tops(p, cam)
+    sx, sz = estimate_shift(tops, front_faces(p))
+    fix = Correction(turn, sx, sz)
+    if studs:
+        return fix, tops + np.array([sx, 0.0, sz])
+    return fix
+
+
+def _stud_cells(tops, view, min_points=3):
+    """Set of model bins (x, z) holding at least min_points stud-top points of a view."""
+    if len(tops) == 0:
+        return set()
+    m = tops @ yaw_rotation(VIEW_ANGLES[view]).T
+    cells = np.stack([np.floor(m[:, 0] / DX), np.floor(m[:, 2] / DZ)], axis=1).astype(np.int64)
+    uniq, cnt = np.unique(cells, axis=0, return_counts=True)
+    return {tuple(c) for c in uniq[cnt >= min_points].tolist()}
 
 
 def refine_views(levelled, capture):
-    """Per view, the Correction of :func:`refine_view`; levelled: view -> (q, rgb)."""
-    return {v: refine_view(q, capture) for v, (q, _) in levelled.items()}
+    """Per view, the Correction of :func:`refine_view`, then whole bins settled against the others.
+
+    levelled: view -> (q, rgb).  The lattice gives a view's shift only within
+    half a bin; a view moved farther snaps to the neighbouring bin.  So each
+    view's stud-top bins are compared with the other views' at whole-bin
+    offsets (-1, 0, 1 along x and z), and a view moves by whole bins when
+    that matches the others clearly better (by at least two bins and a fifth).
+    """
+    fixes, cells = {}, {}
+    for v, (q, _) in levelled.items():
+        fixes[v], tops = refine_view(q, capture, studs=True)
+        cells[v] = _stud_cells(tops, v)
+    if len(levelled) < 2:
+        return fixes
+    for v in levelled:
+        others = set().union(*(cells[u] for u in levelled if u != v))
+        if not cells[v] or not others:
+            continue
+        score = {}
+        for kx in (-1, 0, 1):
+            for kz in (-1, 0, 1):
+                score[kx, kz] = len({(x + kx, z + kz) for x, z in cells[v]} & others)
+        best = max(score, key=lambda k: (score[k], k == (0, 0)))
+        if best != (0, 0) and score[best] >= max(score[0, 0] * 1.2, score[0, 0] + 2):
+            c = yaw_rotation(VIEW_ANGLES[v])
+            d = c.T @ np.array([best[0] * DX, 0.0, best[1] * DZ])
+            f = fixes[v]
+            fixes[v] = Correction(f.turn, f.sx + float(d[0]), f.sz + float(d[2]))
+            cells[v] = {(x + best[0], z + best[1]) for x, z in cells[v]}
+    return fixes
