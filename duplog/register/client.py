@@ -104,9 +104,14 @@ class Register:
         if type is not None and type != real:
             if type == "settings" and real in SETTINGS_TYPES:
                 pass
+            elif type == "settings":
+                raise WrongTypeError(
+                    f"structure {name!r} is {article(real)}, not settings: pick capture, octree or "
+                    f"visualization settings (tools/datalab --list)")
             else:
                 raise WrongTypeError(
-                    f"structure {name!r} is {article(real)}, not {article(type)}: pick {article(type)} (tools/datalab --list)")
+                    f"structure {name!r} is {article(real)}, not {article(type)}: pick {article(type)} "
+                    f"(tools/datalab --list)")
         s = Structure(self.paths, name, real)
         if real == "pointcloud":
             return CloudHandle(s)

@@ -48,13 +48,13 @@ def _check_header(path, ext):
         raise FileFormatError(f"cannot read {path}: {exc.strerror}") from None
     if ext == ".ply":
         if not (head.startswith(b"ply\n") or head.startswith(b"ply\r\n")) or b"end_header" not in head:
-            raise FileFormatError(f"{path} is not a PLY point cloud (no 'ply ... end_header' header)")
+            raise FileFormatError(f"{path} is not a point cloud: not PLY (no 'ply ... end_header' header)")
         if b"element vertex" not in head:
             raise FileFormatError(f"{path} is a PLY file without vertices: not a point cloud")
     else:
         words = [ln.split(None, 1)[0] for ln in head.splitlines() if ln.strip() and not ln.startswith(b"#")]
         if b"FIELDS" not in words or b"DATA" not in words:
-            raise FileFormatError(f"{path} is not a PCD point cloud (no FIELDS ... DATA header)")
+            raise FileFormatError(f"{path} is not a point cloud: not PCD (no FIELDS ... DATA header)")
     return head
 
 
