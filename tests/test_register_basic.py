@@ -77,3 +77,29 @@ def test_list_types_and_errors(register):
 def test_no_register():
     with pytest.raises(NoRegisterError, match="no register 'nosuch_reg' is running"):
         Register.attach("nosuch_reg")
+
+
+def test_reads_under_the_shared_lock_fallback(register, monkeypatch):
+    """The path a reader takes when writes keep overtaking its copies."""
+    from duplog.register import shm
+    register.create("p1", "pointcloud")
+    xyz = np.arange(30, dtype=np.float32).reshape(10, 3)
+    register.cloud("p1").write(xyz, np.full((10, 3), 7))
+    monkeypatch.setattr(shm, "_OPTIMISTIC_TRIES", 0)
+    h = register.cloud("p1")
+    a, b = h.read()
+    np.testing.assert_array_equal(a, xyz)
+    assert (b == 7).all() and h.s.lock.held is None
+
+
+def test_bad_cloud_arrays_change_nothing(register):
+    register.create("p1", "pointcloud")
+    h = register.cloud("p1")
+    h.write(np.ones((4, 3)), np.ones((4, 3)))
+    v = h.version
+    for xyz, rgb in ((np.ones((4, 2)), None), (np.array([[0, 0, np.nan]]), None),
+                     (np.ones((4, 3)), np.ones((3, 3))), (np.ones((4, 3)), np.full((4, 3), 256)),
+                     ("abc", None)):
+        with pytest.raises(ValidationError):
+            h.write(xyz, rgb)
+    assert h.version == v and len(h) == 4

@@ -125,3 +125,24 @@ def test_concurrent_appends_all_land(register):
     assert sorted(parts) == sorted(f"{t}:{i}" for t in "abc" for i in range(200))
     for t in "abc":  # each writer's appends in its own order
         assert [p for p in parts if p.startswith(t)] == [f"{t}:{i}" for i in range(200)]
+
+
+def test_torn_settings_are_mended_by_a_whole_write(register, run_tool, tmp_path):
+    from duplog.settings import OctreeSettings
+    register.create("o1", "octree")
+    h = register.settings("o1")
+    h.update(t_minpoints=33)
+    w = spawn("die_mid_write", register.name, "o1")
+    ready(w)
+    os.kill(w.pid, signal.SIGKILL)
+    w.wait()
+    assert_torn = lambda out: out.returncode == 2 and "died mid-write" in out.stderr
+    assert assert_torn(run_tool("oct", "o1"))
+    assert assert_torn(run_tool("oct", "o1", "--set", "t_minpoints=40"))  # needs a whole record
+    with pytest.raises(TornWriteError):
+        h.update(t_minpoints=41)
+    # A failed read-modify-write under the lock leaves the lock free for the next writer.
+    assert h.s.lock.try_acquire(True)
+    h.s.lock.release()
+    assert run_tool("oct", "o1", "--reset").returncode == 0
+    assert h.read() == OctreeSettings() and h.read_annex() == ""

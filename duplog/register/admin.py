@@ -13,8 +13,7 @@ import subprocess
 import sys
 import time
 
-from ..errors import (FileFormatError, NoRegisterError, RegisterError, UnknownStructureError,
-                      UsageError, ValidationError)
+from ..errors import FileFormatError, NoRegisterError, RegisterError, UsageError, ValidationError
 from ..settings import SETTINGS_TYPES, check_name, load_settings, save_settings
 from .client import Register
 from .paths import RegisterPaths
@@ -41,7 +40,8 @@ def start(register=None, timeout=15.0):
     env = dict(os.environ)
     env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env["DUPLOG_DAEMON_READY_FD"] = str(w)
-    with open(paths.log_file, "ab") as log:
+    fd = os.open(paths.log_file, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_CLOEXEC, 0o600)
+    with os.fdopen(fd, "ab") as log:
         proc = subprocess.Popen(
             [sys.executable, "-m", "duplog.register.daemon", "--register", paths.register],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log,

@@ -18,7 +18,8 @@ import os
 import socket
 from dataclasses import dataclass
 
-from ..errors import (NoRegisterError, RegisterError, ValidationError, WrongTypeError)
+from ..errors import (NoRegisterError, RegisterError, TornWriteError, ValidationError,
+                      WrongTypeError)
 from ..settings import SETTINGS_TYPES, check_name
 from . import protocol
 from .paths import RegisterPaths, article
@@ -361,7 +362,10 @@ class SettingsHandle(Handle):
                 f"structure {self.name!r} holds {self.type} settings, not {type(record).__name__}")
         main = record.to_json().encode()
         with self.s.locked():
-            _, annex = self._raw()
+            try:
+                _, annex = self._raw()
+            except TornWriteError:
+                annex = b""  # a whole new record mends a torn structure; the annex is lost
             self._put(main, annex)
 
     def update(self, **fields):

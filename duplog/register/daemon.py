@@ -80,12 +80,14 @@ class Daemon:
         self.structures = {}  # name -> (type, Header)
         self.mutex = threading.Lock()
         self.stopping = threading.Event()
-        old = os.umask(0o077)
+        os.umask(0o077)  # the daemon's files (socket, pid, log) are its user's only
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
-            self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
             self.sock.bind(self.paths.socket)
-        finally:
-            os.umask(old)
+        except OSError as exc:
+            os.close(self.lock_fd)
+            raise RegisterError(f"cannot make the control socket {self.paths.socket}: {exc.strerror}; "
+                                f"set XDG_RUNTIME_DIR to a shorter directory") from None
         os.chmod(self.paths.socket, 0o600)
         self.sock.listen(64)
         self.sock.settimeout(0.1)

@@ -283,6 +283,14 @@ class Structure:
         Raises TornWriteError when the last writer died mid-write.
         """
         words = self.header.words
+        if self.lock.held == "ex":
+            # We are the writer (read-modify-write): nothing can change under us.
+            # (Never go through _wait_even here: a shared flock on our own
+            # descriptor would convert, then drop, our exclusive one.)
+            self._check_live()
+            if words[W_VERSION] & 1:
+                raise self._torn()
+            return self._copy_current(copy)
         for attempt in range(_OPTIMISTIC_TRIES):
             v1 = words[W_VERSION]
             if v1 & 1:
@@ -303,10 +311,19 @@ class Structure:
             self._check_live()
             if words[W_VERSION] & 1:
                 raise self._torn()
-            mm = self._map(words[W_GEN])
-            return copy(mm, words[W_COUNT], words[W_COUNT2], words[W_CAPACITY])
+            return self._copy_current(copy)
         finally:
             self.lock.release()
+
+    def _copy_current(self, copy):
+        """Copy with writers excluded (we hold the lock, shared or exclusive)."""
+        words = self.header.words
+        mm = self._map(words[W_GEN])
+        if mm is None or len(mm) < words[W_CAPACITY]:
+            raise RegisterError(
+                f"structure {self.name!r} lost its data segment: remove and re-create it "
+                f"(tools/datalab --remove {self.name}; tools/datalab --add {self.type} {self.name})")
+        return copy(mm, words[W_COUNT], words[W_COUNT2], words[W_CAPACITY])
 
     def _wait_even(self, v):
         """A write is in progress (version ``v`` odd): wait for it, or report it torn."""
