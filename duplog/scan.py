@@ -131,20 +131,25 @@ def sim_options(level="default", seed=0, **changes):
 def simulated_capture(options, calibrate=True, frame=0):
     """The capture settings a user would have: calibrated on the simulator's calibration percept.
 
-    With ``calibrate`` (and duplog.calibration present) the automatic
-    calibration estimates tilt and offsets from a percept of the grid with the
-    reference brick; otherwise the simulator's true settings are used.
+    With ``calibrate`` the automatic calibration (duplog.calibration)
+    estimates tilt and offsets from a percept of the grid with the reference
+    brick, starting from the default settings; otherwise the simulator's true
+    settings are used.
     """
     truth = options.true_capture_settings()
     if not calibrate:
         return truth
-    try:
-        from . import calibration
-    except ImportError:
-        return truth
     from .kinect.simulator import simulate_calibration
-    f = simulate_calibration(options, frame=frame)
-    return calibration.calibrate_frame(f, truth)
+    from .settings import CaptureSettings
+    return calibrate_frame(simulate_calibration(options, frame=frame), CaptureSettings())
+
+
+def calibrate_frame(frame, capture):
+    """Capture settings with tilt and offsets calibrated on one Frame of the reference brick."""
+    from .calibration import calibrate
+    from .capture import percept
+    xyz, rgb = percept([frame], capture.threshold)
+    return calibrate(xyz, rgb, capture)
 
 
 def simulate_and_scan(blocks, seed=0, level="default", calibrate=True, refine=True,
@@ -240,9 +245,8 @@ def replay_percepts(rep, frames=FRAMES_PER_VIEW, calibrate=True):
     """
     capture = rep.capture
     if calibrate and rep.calibration:
-        from . import calibration
         [f] = replay_frames(rep.calibration, 1)
-        capture = calibration.calibrate_frame(f, capture)
+        capture = calibrate_frame(f, capture)
     frames_by_view = {v: replay_frames(d, frames) for v, d in rep.views.items()}
     return capture, frames_to_percepts(frames_by_view, capture.threshold)
 

@@ -1,0 +1,90 @@
+"""The scan end to end: the demo, a simulated recording replayed, outputs, bad input."""
+
+import json
+import os
+
+import pytest
+
+from duplog.demo import demo_blocks
+from duplog.errors import RecordingError, UsageError
+from duplog.representation import parse_blocks
+from duplog.scan import VIEW_DIRS, read_replay, sim_options, simulate_and_scan, write_replay
+from duplog.score import score
+
+SMALL = parse_blocks("d42(-2,-1,0,r). d22(-1,-1,1,g). d24(2,0,0,b).")
+
+
+def setup_structures(run_tool):
+    out = run_tool("datalab", "-c", os.path.join(os.path.dirname(__file__), "..", "setup.sh"))
+    assert out.returncode == 0, out.stderr
+
+
+def test_demo_scan_end_to_end(register, run_tool):
+    out = run_tool("scan", "--demo", timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "exact match" in out.stdout
+    # the register holds the scan: s2 the assembly, s1 its 2x2 blocks, p1 the cloud
+    s2 = parse_blocks(register.string("s2").read())
+    assert sorted(s2) == sorted(demo_blocks())
+    s1 = parse_blocks(register.string("s1").read(), kinds=("d22",))
+    assert len(s1) >= len(demo_blocks())
+    assert len(register.cloud("p1")) > 10000
+    # the segmentation went into o1's annex as bin facts
+    assert register.settings("o1").read_annex().startswith("bin(")
+
+
+def test_library_scan_of_a_small_assembly():
+    result = simulate_and_scan(SMALL, seed=5, level="default")
+    assert sorted(result.assembly) == sorted(SMALL)
+    assert all(b.kind == "d22" for b in result.blocks)
+    assert {"I a simulation", "I b integration", "II segmentation", "III blocks",
+            "IV assembly"} <= set(result.times)
+    assert score(SMALL, result.assembly).exact
+
+
+def test_replay_of_a_simulated_recording(register, run_tool, tmp_path):
+    setup_structures(run_tool)
+    d = tmp_path / "scan"
+    write_replay(str(d), SMALL, sim_options("default", seed=11))
+    assert {p.name for p in d.iterdir()} >= set(VIEW_DIRS.values()) | {"capture.toml"}
+    rep = read_replay(str(d))
+    assert set(rep.views) == {"f", "l", "b", "r"} and rep.calibration
+    files = tmp_path / "out.ldr", tmp_path / "out.json", tmp_path / "p1.ply"
+    out = run_tool("scan", "--replay", d, "--ldr", files[0], "--json", files[1],
+                   "--ply", files[2], timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert sorted(parse_blocks(out.stdout)) == sorted(SMALL)
+    assert sorted(parse_blocks(register.string("s2").read())) == sorted(SMALL)
+    ldr = files[0].read_text()
+    assert ldr.count("3011.dat") == 2 and ldr.count("3437.dat") == 1
+    assert json.loads(files[1].read_text())
+    assert files[2].read_bytes().startswith(b"ply")
+
+
+def test_replay_bad_directories(register, run_tool, tmp_path):
+    setup_structures(run_tool)
+    register.string("s2").write("d22(0,0,0,r).\n")
+    out = run_tool("scan", "--replay", tmp_path / "nowhere")
+    assert out.returncode == 2 and out.stderr.count("\n") == 1
+    assert "no such directory" in out.stderr
+    (tmp_path / "front").mkdir()
+    out = run_tool("scan", "--replay", tmp_path)
+    assert out.returncode == 2 and "left/" in out.stderr and "Traceback" not in out.stderr
+    assert register.string("s2").read() == "d22(0,0,0,r).\n"     # nothing changed
+    with pytest.raises(RecordingError):
+        read_replay(str(tmp_path))
+
+
+def test_scan_without_register(run_tool, monkeypatch):
+    monkeypatch.setenv("DUPLOG_REGISTER", "nosuchregister_x")
+    out = run_tool("scan")
+    assert out.returncode == 2 and "datalab" in out.stderr
+
+
+def test_replay_source_in_f1_points_to_replay_flag(register, run_tool):
+    setup_structures(run_tool)
+    from duplog.settings import CaptureSettings
+    register.settings("f1").write(CaptureSettings(source="replay:/tmp/x"))
+    from duplog.scan import capture_views
+    with pytest.raises(UsageError, match="--replay"):
+        capture_views(register, "f1")
