@@ -172,6 +172,12 @@ def test_cloud_in_place_update_moves_the_points(scene_mod):
         assert classify(patch(a, ct, rt), {"r": (230, 20, 20)}) is None
         assert classify(patch(b, ct, rt), {"r": (230, 20, 20)}) == "r"
         assert classify(patch(b, ch, rh), {"r": (230, 20, 20)}) is None
+        # Another number of points (a Kinect frame's count varies): still the same mesh.
+        s.show_cloud((blob[:3000] + here) * scale, red[:3000])
+        assert s.mesh is mesh and s.mesh.n_points == 3000
+        c = s.image()
+        assert classify(patch(c, ch, rh), {"r": (230, 20, 20)}) == "r"
+        assert classify(patch(c, ct, rt), {"r": (230, 20, 20)}) is None
         s.show_cloud(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8))
         assert not np.array_equal(s.image(), b) and s.shown_points == 0
     finally:

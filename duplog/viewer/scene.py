@@ -342,6 +342,10 @@ class Scene:
             self.mesh.GetPointData().GetArray("rgb").Modified()
             self.mesh.Modified()
             return
+        if self.kind == "cloud" and self.mesh is not None:
+            # Another number of points: new arrays into the same mesh, same actor.
+            self.mesh.shallow_copy(cloud_mesh(pts, rgb))
+            return
         self._replace("cloud", cloud_mesh(pts, rgb), scalars="rgb", rgb=True,
                       point_size=self.settings.point_size, lighting=False,
                       show_scalar_bar=False)
