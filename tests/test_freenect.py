@@ -110,3 +110,21 @@ def test_plan_follows_the_index(tmp_path):
     assert [staged[f["r"]].kind for f in plan["frames"]] == ["r", "r"]
     assert plan["timeout"] >= 0.25       # at least the largest gap (the lead-in)
     assert np.allclose([f["time"] for f in plan["frames"]], [staged[f["d"]].time for f in plan["frames"]])
+
+
+def test_live_path_served_by_fakenect(tmp_path):
+    """The live worker (each depth with the latest video, motor state from
+    freenect_sync_get_tilt_state) on Debian's fakenect standing in for a Kinect."""
+    d = tmp_path / "r"
+    frames = synthetic_frames(3, 9)
+    recording.write_recording(d, frames, fps=15)
+    with freenect.FreenectStream(live=0, count=3, fakenect=d) as s:
+        got = list(s)
+    assert len(got) == 3
+    for g in got:
+        k = [np.array_equal(g.depth, f.depth) for f in frames].index(True)
+        assert any(np.array_equal(g.rgb, f.rgb) for f in frames)
+        # fakenect's tilt state is the latest a line: this frame's (or, racing, the next one's)
+        assert g.accel in (frames[k].accel, frames[min(k + 1, 2)].accel)
+        assert g.tilt in (frames[k].tilt, frames[min(k + 1, 2)].tilt)
+    assert [np.array_equal(g.depth, f.depth) for g, f in zip(got, frames)] == [True] * 3

@@ -242,8 +242,12 @@ def _serve_replay(lib, plan, w):
     w.end(dropped)
 
 
-def _serve_live(lib, index, count, w):
-    """Live: each depth frame with the latest video frame, until ``count`` or the pipe closes."""
+def _serve_live(lib, index, count, w, stop_library=True):
+    """Live: each depth frame with the latest video frame, until ``count`` or the pipe closes.
+
+    ``stop_library``: end with freenect_sync_stop (stops the Kinect's streams;
+    with fakenect it would wait out the staged tail line).
+    """
     dq, vq = _Stream(), _Stream()
     dq.live = True
     stop = threading.Event()
@@ -280,22 +284,27 @@ def _serve_live(lib, index, count, w):
         w.end(0)
     finally:
         stop.set()
-        lib.freenect_sync_stop()
+        if stop_library:
+            lib.freenect_sync_stop()
 
 
 def _worker_main(argv):
-    """Entry of the worker: ``--fd N (--replay DIR | --live INDEX) [--count N]``; plan on stdin."""
+    """Entry of the worker: ``--fd N (--replay DIR | --live INDEX [--fakenect DIR]) [--count N]``.
+
+    The replay plan comes on stdin.  ``--live`` with ``--fakenect`` serves a
+    recording the way a live Kinect is served (tests of the live path).
+    """
     args = dict(zip(argv[0::2], argv[1::2]))
     w = _Writer(int(args["--fd"]))
     try:
         replay = args.get("--replay")
-        plan = json.loads(sys.stdin.read() or "{}") if replay else None
-        lib = load_sync(replay)
+        plan = json.loads(sys.stdin.read() or "{}")
+        lib = load_sync(replay or args.get("--fakenect"))
         if replay:
             _serve_replay(lib, plan, w)
         else:
             count = int(args["--count"]) if "--count" in args else None
-            _serve_live(lib, int(args.get("--live", 0)), count, w)
+            _serve_live(lib, int(args.get("--live", 0)), count, w, "--fakenect" not in args)
     except BrokenPipeError:
         pass
     except Exception as exc:      # reported to the parent as one line
@@ -375,20 +384,21 @@ class FreenectStream:
 
     ``FreenectStream(replay=DIR)`` validates the recording and replays it
     through Debian's fakenect library at its recorded pace;
-    ``FreenectStream(live=INDEX)`` streams Kinect number INDEX.
+    ``FreenectStream(live=INDEX)`` streams Kinect number INDEX
+    (``fakenect=DIR`` serves a recording that way instead: the live path's test).
     :meth:`read` returns the next camera.Frame, or None at the end (then
     :attr:`dropped` says how many recorded frames libfreenect did not deliver).
     """
 
-    def __init__(self, replay=None, live=None, count=None):
+    def __init__(self, replay=None, live=None, count=None, fakenect=None):
         if (replay is None) == (live is None):
             raise ValueError("give exactly one of replay= and live=")
         plan = None
         self._stage = None
-        if replay is not None:
-            plan, entries = replay_plan(replay, count)
+        if replay is not None or fakenect is not None:
+            plan, entries = replay_plan(replay if replay is not None else fakenect, count)
             self._stage = tempfile.mkdtemp(prefix="duplog-replay-")
-            stage_recording(replay, entries, self._stage)
+            stage_recording(replay if replay is not None else fakenect, entries, self._stage)
         self.source = f"replay:{replay}" if replay is not None else f"kinect:{live}"
         self.dropped = 0
         self.frames_read = 0
@@ -403,6 +413,8 @@ class FreenectStream:
         self._log = tempfile.TemporaryFile()
         cmd = [sys.executable, "-c", _BOOT, _ROOT, "--fd", str(wfd)]
         cmd += ["--replay", self._stage] if replay is not None else ["--live", str(int(live))]
+        if fakenect is not None:
+            cmd += ["--fakenect", self._stage]
         if count is not None:
             cmd += ["--count", str(int(count))]
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=self._log, stderr=self._log,
