@@ -70,19 +70,37 @@ def capture_percept(reg, name="f1", into="f", frames=None, source=None):
         h.close()
 
 
+def runner_pid(h):
+    """The pid of the live ``fnect -r`` that the settings' annex names, or None."""
+    text = h.read_annex()
+    if not text.startswith("pid "):
+        return None
+    try:
+        pid = int(text[4:].strip())
+        os.kill(pid, 0)
+    except (ValueError, ProcessLookupError):
+        return None
+    except PermissionError:
+        pass
+    return pid
+
+
 def stop_capture(reg, name="f1", wait=5.0):
     """Clear ``name``.running; wait up to ``wait`` s for the runner to finish.
 
-    Returns True if a runner was running (and has stopped).
+    Returns True if a runner was running (and has stopped).  A flag left by
+    a runner that was killed is cleared.
     """
     h, s = _settings(reg, name)
     try:
-        was = s.running
+        was = s.running and runner_pid(h) is not None
         h.update(running=False)
         deadline = time.monotonic() + wait
-        while h.read_annex().startswith("pid ") and time.monotonic() < deadline:
+        while runner_pid(h) is not None and time.monotonic() < deadline:
             v = h.version
             h.wait(v, timeout=0.1)
+        if h.read_annex() and runner_pid(h) is None:
+            h.write_annex("")
         return was
     finally:
         h.close()
@@ -103,10 +121,9 @@ def run_capture(reg, name="f1", count=None, source=None, loop=True, on_percept=N
     try:
         if source is not None:
             s = s.with_changes(source=source)
-        if s.running:
+        if s.running and runner_pid(h) is not None:
             raise UsageError(
-                f"capture settings {name} say a capture runs already (running = yes): "
-                f"stop it with fnect -s {name} (that also clears a stale flag)")
+                f"a capture with {name} runs already (pid {runner_pid(h)}): stop it with fnect -s {name}")
         cloud = reg.cloud(s.target)
         src = open_source(s, loop=loop)
         n = 0

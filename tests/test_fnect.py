@@ -115,11 +115,20 @@ def test_run_with_count_and_refuses_a_second_runner(setup, run_tool):
     assert out.returncode == 0, out.stderr
     assert "4 percepts" in out.stderr
     assert not reg.settings("f1").read().running
-    reg.settings("f1").update(running=True)
+    h = reg.settings("f1")
+    h.update(running=True)
+    h.write_annex(f"pid {os.getpid()}\n")          # a live process claims f1
     before = versions(reg, "f", "f1")
     out = run_tool("fnect", "-r", "f1", "--source", f"replay:{d}")
     assert out.returncode == 2 and "fnect -s f1" in out.stderr
     assert versions(reg, "f", "f1") == before
+    # A flag left by a killed runner does not block the next one.
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    h.write_annex(f"pid {dead.pid}\n")
+    out = run_tool("fnect", "-r", "f1", "--source", f"replay:{d}", "--count", "1")
+    assert out.returncode == 0, out.stderr
+    assert not h.read().running and h.read_annex() == ""
 
 
 def _bad(run_tool, reg, *args, match):
