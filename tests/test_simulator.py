@@ -92,13 +92,13 @@ def test_views_show_the_assembly_turned(view):
     sim = Simulator(blocks, PLACED)
     frame = sim.render(view)
     pts, _ = model_points(sim, frame, view)
-    above = pts[pts[:, 1] > 3.0]
+    above = pts[pts[:, 1] > 5.0]                     # clear of the plate's noise
     d = distance_to_bricks(blocks, above)
     on = d < 4.0
     assert on.sum() > 500 and on.mean() > 0.97
     # and the turn is really there: the unturned model would not fit
     w, _ = world_points(sim, frame)
-    d0 = distance_to_bricks(blocks, w[w[:, 1] > 3.0])
+    d0 = distance_to_bricks(blocks, w[w[:, 1] > 5.0])
     assert (d0 < 4.0).mean() < 0.5
 
 

@@ -221,7 +221,7 @@ def plate_material(points, material):
     idx = np.flatnonzero(material == MAT_PLATE)
     if len(idx) == 0:
         return material
-    p = points.reshape(-1, 3)[idx]
+    p = np.take(points.reshape(-1, 3), idx, axis=0)
     half = GRID_LINE_WIDTH / 2
     fx = np.abs(p[:, 0] / DX - np.rint(p[:, 0] / DX)) * DX
     fz = np.abs(p[:, 2] / DZ - np.rint(p[:, 2] / DZ)) * DZ

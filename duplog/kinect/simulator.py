@@ -39,7 +39,8 @@ purpose, view, frame): the same options give identical frames.
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -68,7 +69,9 @@ PLATE_SRGB = (120, 120, 116)
 LINE_SRGB = (62, 62, 60)
 
 # Seed purposes (the second word of every SeedSequence).
-_POSE, _COLOURS, _PLACE, _FRAME, _FIELD = 1, 2, 3, 4, 5
+_POSE, _COLOURS, _PLACE, _FRAME, _FIELD, _JITTER = 1, 2, 3, 4, 5, 6
+JITTER_VARIANTS = 4         # frames cycle through this many ray-jitter variants of a view
+_CACHE_SIZE = 8             # ray-cast views a simulator keeps (a live stream re-uses one)
 _FIELD_PAD = 61             # the noise field is this much larger than a frame
 
 
@@ -211,6 +214,11 @@ def accel_counts(tilt_deg):
 # ---------------------------------------------------------------------------
 # colour helpers
 
+def _dot(a, b):
+    """Row-wise dot products of (n, 3) arrays (faster than einsum for 3 columns)."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
 def _srgb_to_linear(c):
     c = np.asarray(c, np.float64) / 255.0
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
@@ -256,6 +264,15 @@ def _blur121(img):
     return res
 
 
+@lru_cache(maxsize=2)
+def _noise_field(seed):
+    """(H + pad, W + pad, 3) float32 standard normals of a seed (shared by its simulators)."""
+    field = _rng(seed, _FIELD).standard_normal(
+        (HEIGHT + _FIELD_PAD, WIDTH + _FIELD_PAD, 3), dtype=np.float32)
+    field.setflags(write=False)
+    return field
+
+
 _ENV = None
 
 
@@ -296,6 +313,7 @@ class Simulator:
         self._tint = light_tint(o.colour_temperature, o.white_balance)
         self._rgb_dirs = None
         self._field = None
+        self._cache = {}
 
     # -- geometry ----------------------------------------------------------
     def assembly_transform(self, view, placement=True):
@@ -351,7 +369,7 @@ class Simulator:
                 nearer = ha.t < t[v0:v1, u0:u1]
                 if nearer.any():
                     na = ha.normal[nearer] @ M32.T
-                    flip = np.einsum("ij,ij->i", na, sub[nearer]) > 0
+                    flip = _dot(na, sub[nearer]) > 0
                     na[flip] *= -1
                     t[v0:v1, u0:u1][nearer] = ha.t[nearer]
                     mat[v0:v1, u0:u1][nearer] = ha.material[nearer]
@@ -369,8 +387,8 @@ class Simulator:
             return out
         M, m = transform
         M32 = M.astype(np.float32)
-        p = ((points_w[idx] - m) @ M).astype(np.float32)
-        d = np.ascontiguousarray(np.broadcast_to(dirs_w, points_w.shape)[idx] @ M32)
+        p = ((np.take(points_w, idx, axis=0) - m) @ M).astype(np.float32)
+        d = np.ascontiguousarray(np.take(np.broadcast_to(dirs_w, points_w.shape), idx, axis=0) @ M32)
         out[idx] = self.scene.occluded(p, d, tfar)
         return out
 
@@ -381,14 +399,35 @@ class Simulator:
         placement=False renders the assembly exactly on the grid (no misplacement).
         """
         vi = _view_index(view)
-        transform = self.assembly_transform(view, placement)
-        rng = _rng(self.options.seed, _FRAME, vi, int(frame))
-        depth = self._render_depth(transform, rng)
-        rgb = self._render_rgb(transform, vi, rng)
+        frame = int(frame)
+        if frame < 0:
+            raise ValidationError(f"frame number {frame} must not be negative")
+        rng = _rng(self.options.seed, _FRAME, vi, frame)
+        depth = self._depth_frame(self._geometry(view, placement, frame % JITTER_VARIANTS), rng)
+        rgb = self._rgb_frame(self._geometry(view, placement, None), rng)
         return camera.Frame(depth=depth, rgb=rgb, accel=accel_counts(self.pose.tilt),
                             tilt=-round(self.pose.tilt * 2) / 2, timestamp=frame / 30.0)
 
-    def _render_depth(self, transform, rng):
+    def _geometry(self, view, placement, variant):
+        """The ray-cast part of a view, cached: depth geometry of one jitter variant
+        (variant 0 .. JITTER_VARIANTS - 1), or the noise-free RGB image (variant None)."""
+        key = (view, bool(placement), variant)
+        g = self._cache.pop(key, None)
+        if g is None:
+            vi = _view_index(view)
+            transform = self.assembly_transform(view, placement)
+            if variant is None:
+                g = self._render_rgb(transform, vi)
+            else:
+                g = self._depth_geometry(transform, _rng(self.options.seed, _JITTER, vi, variant))
+            while len(self._cache) >= _CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))
+        self._cache[key] = g                      # most recently used last
+        return g
+
+    def _depth_geometry(self, transform, rng):
+        """Depth pixels of one jitter variant: (idx, mean raw, sigma raw) of the pixels the
+        Kinect can measure (lit by the projector, not grazing, in range)."""
         o = self.options
         rays = camera.pixel_rays(DEPTH)
         d_cam = np.empty((HEIGHT, WIDTH, 3), np.float32)
@@ -402,19 +441,17 @@ class Simulator:
         valid = (z >= MIN_RANGE) & (z <= MAX_RANGE)       # inf (no hit) fails too
         idx = np.flatnonzero(valid)
         zv = z.reshape(-1)[idx]
-        dv = dirs.reshape(-1, 3)[idx]
-        nv = n.reshape(-1, 3)[idx]
-        dc = d_cam.reshape(-1, 3)[idx]
-        inv_len = 1.0 / np.sqrt(np.einsum("ij,ij->i", dc, dc))
-        cos_c = -np.einsum("ij,ij->i", nv, dv) * inv_len
+        dv = np.take(dirs.reshape(-1, 3), idx, axis=0)
+        nv = np.take(n.reshape(-1, 3), idx, axis=0)
+        dc = np.take(d_cam.reshape(-1, 3), idx, axis=0)
+        cos_c = -_dot(nv, dv) / np.sqrt(_dot(dc, dc))
         keep = self._incidence_keep(cos_c, rng)
         if o.shadows:
             # the IR projector must light the point too
             q = dc * zv[:, None] - PROJECTOR_MM.astype(np.float32)        # camera axes, from the projector
             R = self.pose.rotation().astype(np.float32)
             to_hit = q @ R.T                                                # world axes
-            dist = np.sqrt(np.einsum("ij,ij->i", q, q))
-            cos_p = np.abs(np.einsum("ij,ij->i", nv, to_hit)) / dist
+            cos_p = np.abs(_dot(nv, to_hit)) / np.sqrt(_dot(q, q))
             keep &= self._incidence_keep(cos_p, rng)
             corners = self._world_corners(transform)
             if corners is not None:
@@ -429,19 +466,25 @@ class Simulator:
                 proj_w = self.pose.to_world(PROJECTOR_MM[None])[0]
                 keep &= ~self._blocked(np.broadcast_to(proj_w, to_hit.shape), to_hit,
                                        1.0 - 2e-3, cand & keep, transform)
-        if o.dropout > 0:
-            keep &= rng.random(len(idx), dtype=np.float32) >= np.float32(o.dropout)
         # noise in disparity: sigma_raw = sigma_z |d raw / d z|
         theta = np.arccos(np.clip(cos_c, 0.0, 1.0))
         theta = np.minimum(theta, np.float32(math.radians(70.0)))
         sigma_z = SIGMA_AT_650 * (zv / 650.0) ** 2 \
             + 0.1 / np.sqrt(zv / 1000.0) * theta ** 2 / (math.pi / 2 - theta) ** 2
         raw = (1000.0 / zv - RAW_B) / RAW_A
+        sigma_raw = o.noise * sigma_z * 1000.0 / (abs(RAW_A) * zv ** 2)
+        return (idx[keep], raw[keep].astype(np.float32), sigma_raw[keep].astype(np.float32))
+
+    def _depth_frame(self, geometry, rng):
+        """(480, 640) uint16 raw depth of one frame: disparity noise, rounding, dropout."""
+        o = self.options
+        idx, raw, sigma_raw = geometry
         if o.noise > 0:
-            sigma_raw = o.noise * sigma_z * 1000.0 / (abs(RAW_A) * zv ** 2)
             raw = raw + sigma_raw * rng.standard_normal(len(idx), dtype=np.float32)
         raw = np.rint(raw)
-        keep &= (raw >= 0) & (raw <= RAW_MAX_VALID)
+        keep = (raw >= 0) & (raw <= RAW_MAX_VALID)
+        if o.dropout > 0:
+            keep &= rng.random(len(idx), dtype=np.float32) >= np.float32(o.dropout)
         depth = np.full(HEIGHT * WIDTH, NO_DATA, np.uint16)
         depth[idx[keep]] = raw[keep].astype(np.uint16)
         return depth.reshape(HEIGHT, WIDTH)
@@ -470,7 +513,8 @@ class Simulator:
             rows.append(np.clip(base * var, 0.0, 1.0))
         return np.asarray(rows, np.float32)
 
-    def _render_rgb(self, transform, vi, rng):
+    def _render_rgb(self, transform, vi):
+        """(480, 640, 3) float32 sRGB levels of a view before sensor noise."""
         o = self.options
         d_cam = self._rgb_rays()
         eye = -DEPTH_TO_RGB_MM
@@ -492,9 +536,14 @@ class Simulator:
         np.minimum(lin, np.float32(1.0), out=lin)
         lin *= np.float32(_LUT_N - 1)
         lin += np.float32(0.5)
-        img = _blur121(_SRGB_LUT[lin.astype(np.int32)])
-        if o.rgb_noise > 0:
-            img += self._normals(rng, 3) * np.float32(o.rgb_noise)
+        return _blur121(_SRGB_LUT[lin.astype(np.int32)])
+
+    def _rgb_frame(self, img, rng):
+        """(480, 640, 3) uint8 RGB of one frame: the view's image plus sensor noise."""
+        if self.options.rgb_noise > 0:
+            img = img + self._normals(rng, 3) * np.float32(self.options.rgb_noise)
+        else:
+            img = img.copy()
         img += np.float32(0.5)
         np.clip(img, 0.0, 255.0, out=img)
         return img.astype(np.uint8)
@@ -507,8 +556,7 @@ class Simulator:
         ray casting); the values of a pixel differ from frame to frame.
         """
         if self._field is None:
-            self._field = _rng(self.options.seed, _FIELD).standard_normal(
-                (HEIGHT + _FIELD_PAD, WIDTH + _FIELD_PAD, 3), dtype=np.float32)
+            self._field = _noise_field(self.options.seed)
         dv, du, c = rng.integers(0, _FIELD_PAD), rng.integers(0, _FIELD_PAD), rng.integers(0, 3)
         sign = np.float32(1.0 if rng.random() < 0.5 else -1.0)
         w = self._field[dv:dv + HEIGHT, du:du + WIDTH]
@@ -539,7 +587,8 @@ class Simulator:
         cand &= (b >= cb.min()) & (b <= cb.max())
         cand &= pts @ L.astype(np.float32) < ch.max()
         idx = np.flatnonzero(cand)
-        p = pts.reshape(-1, 3)[idx] + np.float32(0.05) * n.reshape(-1, 3)[idx]
+        p = np.take(pts.reshape(-1, 3), idx, axis=0) + np.float32(0.05) * np.take(
+            n.reshape(-1, 3), idx, axis=0)
         shade = self._blocked(p, L.astype(np.float32), np.inf, np.ones(len(idx), bool), transform)
         flat = lam.reshape(-1)
         flat[idx[shade]] *= np.float32(SHADOW_LIGHT)
