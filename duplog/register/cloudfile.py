@@ -64,6 +64,8 @@ def load_cloud(path):
 
     ext = _format(path)
     _check_header(path, ext)
+    if _declared_points(path, ext) == 0:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8)
     import open3d as o3d
 
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
@@ -104,6 +106,11 @@ def save_cloud(path, xyz, rgb):
     import numpy as np
 
     ext = _format(path)
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise FileFormatError(f"cannot write {path}: no directory {d}")
+    if os.path.isdir(path):
+        raise FileFormatError(f"cannot write {path}: it is a directory")
     if len(xyz) == 0:
         # open3d refuses empty clouds; an empty file of the format is still honest.
         if ext == ".ply":
@@ -128,6 +135,4 @@ def save_cloud(path, xyz, rgb):
     with _quiet():
         ok = o3d.io.write_point_cloud(str(path), pc, write_ascii=False)
     if not ok:
-        d = os.path.dirname(os.path.abspath(path))
-        why = "no such directory" if not os.path.isdir(d) else "open3d could not write it"
-        raise FileFormatError(f"cannot write {path}: {why}")
+        raise FileFormatError(f"cannot write {path}: open3d could not write it (permissions? disk full?)")
