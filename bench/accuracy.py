@@ -126,7 +126,7 @@ def table(rows, key, label):
     out = [f"| {label} | scans | exact | exact (all visible) | block F1 | bin recall | "
            f"bin precision | 2x2 recall | failures |",
            "|---|---|---|---|---|---|---|---|---|"]
-    for g in sorted(groups):
+    for g in sorted(groups, key=_level_key if key == "level" else None):
         rs = groups[g]
         vis = [r for r in rs if r["all_visible"]]
         fails = Counter(c for r in rs for c, _ in r["failures"])
@@ -154,15 +154,15 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    levels = sorted({r["level"] for r in rows})
+    levels = sorted({r["level"] for r in rows}, key=_level_key)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     ax = axes[0]
     for lv in levels:
         ks = sorted({r["k"] for r in rows if r["level"] == lv})
         ex = [_rate([r for r in rows if r["level"] == lv and r["k"] == k]) for k in ks]
         f1 = [_f1([r for r in rows if r["level"] == lv and r["k"] == k]) for k in ks]
-        line, = ax.plot(ks, ex, "o-", label=f"exact, noise level {lv}")
-        ax.plot(ks, f1, "s--", color=line.get_color(), alpha=0.6, label=f"block F1, level {lv}")
+        line, = ax.plot(ks, ex, "o-", label=f"exact, {lv}")
+        ax.plot(ks, f1, "s--", color=line.get_color(), alpha=0.6, label=f"block F1, {lv}")
     ax.set_xlabel("blocks in the assembly")
     ax.set_ylabel("accuracy")
     ax.set_ylim(0, 1.05)
@@ -173,10 +173,12 @@ def plot(rows, path):
     ex = [_rate([r for r in rows if r["level"] == lv]) for lv in levels]
     exv = [_rate([r for r in rows if r["level"] == lv and r["all_visible"]]) for lv in levels]
     f1 = [_f1([r for r in rows if r["level"] == lv]) for lv in levels]
-    ax.plot(levels, ex, "o-", label="exact match")
-    ax.plot(levels, exv, "^-", label="exact, every block shows a face")
-    ax.plot(levels, f1, "s--", label="block F1")
-    ax.set_xlabel("noise level (1 = the simulator's default)")
+    xs = range(len(levels))
+    ax.plot(xs, ex, "o-", label="exact match")
+    ax.plot(xs, exv, "^-", label="exact, every block shows a face")
+    ax.plot(xs, f1, "s--", label="block F1")
+    ax.set_xticks(list(xs), [str(lv) for lv in levels])
+    ax.set_xlabel("noise level (simulator preset)")
     ax.set_ylim(0, 1.05)
     ax.set_title("by noise level")
     ax.grid(alpha=0.3)
@@ -187,7 +189,7 @@ def plot(rows, path):
 
 
 def report(rows, args, wall):
-    rows = sorted(rows, key=lambda r: (r["level"], r["k"], r["seed"]))
+    rows = sorted(rows, key=lambda r: (_level_key(r["level"]), r["k"], r["seed"]))
     times = [r["seconds"] for r in rows]
     lines = ["# DupLog accuracy benchmark", "",
              f"{len(rows)} scans of generated assemblies (seed {args.seed}), "
@@ -198,14 +200,14 @@ def report(rows, args, wall):
              "the goal's subset (>= 95% exact, block F1 >= 0.98 at level 1). Bin recall and "
              "precision: step II's bins against the truth's well-visible bins; 2x2 recall: "
              "step III's blocks against the visible truth split into 2x2 halves.", ""]
-    for lv in sorted({r["level"] for r in rows}):
+    for lv in sorted({r["level"] for r in rows}, key=_level_key):
         rs = [r for r in rows if r["level"] == lv]
         vis = [r for r in rs if r["all_visible"]]
         lines.append(f"- noise level {lv}: exact {_rate(rs):.1%} of {len(rs)}; "
                      f"all visible: exact {_rate(vis):.1%} of {len(vis)}, block F1 "
                      f"{_f1(vis):.3f}; all scans block F1 {_f1(rs):.3f}")
     lines += ["", "## By noise level", ""] + table(rows, "level", "noise level")
-    for lv in sorted({r["level"] for r in rows}):
+    for lv in sorted({r["level"] for r in rows}, key=_level_key):
         lines += ["", f"## By number of blocks, noise level {lv}", ""]
         lines += table([r for r in rows if r["level"] == lv], "k", "blocks")
     lines += ["", "## Error classes (thesis 8.1; rules in duplog/score.py)", ""] + class_table(rows)
@@ -226,16 +228,34 @@ def report(rows, args, wall):
     return lines
 
 
+def _level(text):
+    text = text.strip()
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+LEVEL_ORDER = {"clean": 0, "default": 1, "hard": 2}
+
+
+def _level_key(lv):
+    return (0, LEVEL_ORDER.get(lv, 9), "") if isinstance(lv, str) else (1, lv, "")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--count", type=int, default=216, help="assemblies per noise level... in all")
+    p.add_argument("--count", type=int, default=216,
+                   help="scans in all, spread over the levels; blocks cycle 1 to 9")
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--seed", type=int, default=1, help="first seed")
-    p.add_argument("--levels", default="0,1,2", help="noise levels, comma separated")
+    p.add_argument("--levels", default="clean,default,hard",
+                   help="simulator presets (clean, default, hard) or numbers (0 ideal, 1 default), "
+                        "comma separated")
     p.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
                                                  "results", "accuracy"))
     args = p.parse_args(argv)
-    levels = [float(x) if "." in x else int(x) for x in args.levels.split(",")]
+    levels = [_level(x) for x in args.levels.split(",")]
     # Spread the count over levels, more at the default level; k cycles 1..9.
     tasks = []
     for i in range(args.count):

@@ -5,7 +5,9 @@ An assembly is a list of :class:`~duplog.representation.Block` records.  It is
 
 * SR1  its blocks are a sub-multiset of the block set D (:data:`BLOCK_SET`):
        one 2x2 of each colour, one 2x4 of each colour and one more red 2x4;
-       ``d24`` and ``d42`` are the same 2x4 brick turned (SR4).
+       ``d24`` and ``d42`` are the same 2x4 brick turned (SR4).  D is read
+       from the logic's shared domain facts (kb/domain.pl, ``in_set``), so
+       the checker, the generator and the knowledge bases agree on it.
 * SR2  each block has one qualitative colour r, g, b or y;
 * SR3, SR4  blocks are 2x2 (``d22``) or 2x4 (``d24``, ``d42``);
 * CR1  every bin of every block lies in -n <= x, z < n;
@@ -27,6 +29,8 @@ act on; :func:`check_assembly` raises :class:`~duplog.errors.AssemblyError`
 with the first ones.  Pure Python, no numpy.
 """
 
+import os
+import re
 from collections import Counter
 from dataclasses import dataclass
 
@@ -39,10 +43,37 @@ BRICK_OF_KIND = {"d22": "2x2", "d24": "2x4", "d42": "2x4"}
 KINDS_OF_BRICK = {"2x2": ("d22",), "2x4": ("d24", "d42")}
 
 # Block set D (SR1, thesis 3.3.1, figure 3.3): (brick, colour) -> how many.
-BLOCK_SET = {
+THESIS_BLOCK_SET = {
     ("2x2", "r"): 1, ("2x2", "g"): 1, ("2x2", "b"): 1, ("2x2", "y"): 1,
     ("2x4", "r"): 2, ("2x4", "g"): 1, ("2x4", "b"): 1, ("2x4", "y"): 1,
 }
+DOMAIN_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                           "kb", "domain.pl")
+_BRICK_NAMES = {"brick22": "2x2", "brick24": "2x4"}
+_IN_SET = re.compile(r"\bin_set\(\s*(\w+)\s*,\s*(\w+)\s*,\s*(\d+)\s*\)\s*\.")
+_COMMENT = re.compile(r"%[^\n]*")
+
+
+def domain_block_set(path=DOMAIN_FILE):
+    """Block set D as the logic's domain facts state it: ``in_set(Brick, Colour, Count).``
+
+    Read from the shared domain file (kb/domain.pl) with a plain pattern, no
+    ProbLog; the knowledge bases and this checker then agree on D.  Returns
+    None when the file has no in_set facts.
+    """
+    try:
+        with open(path) as fh:
+            text = _COMMENT.sub("", fh.read())
+    except OSError:
+        return None
+    out = {}
+    for brick, colour, count in _IN_SET.findall(text):
+        if brick in _BRICK_NAMES and colour in COLOURS:
+            out[(_BRICK_NAMES[brick], colour)] = out.get((_BRICK_NAMES[brick], colour), 0) + int(count)
+    return out or None
+
+
+BLOCK_SET = domain_block_set() or dict(THESIS_BLOCK_SET)
 
 
 def block_set_items(block_set=None):

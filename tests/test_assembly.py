@@ -87,3 +87,15 @@ def test_not_a_block_is_a_type_error():
     with pytest.raises(TypeError):
         violations([("d22", 0, 0, 0, "r")])
     assert Block("d22", 0, 0, 0, "r") in check_assembly([Block("d22", 0, 0, 0, "r")])
+
+
+def test_block_set_is_the_logic_domain_and_the_thesis_set(tmp_path):
+    from duplog.assembly import THESIS_BLOCK_SET, domain_block_set
+    assert domain_block_set() == THESIS_BLOCK_SET == BLOCK_SET
+    other = tmp_path / "domain.pl"
+    other.write_text("% a bigger set\nin_set(brick22, r, 3).  in_set(brick24, y, 2).\n"
+                     "% in_set(brick22, g, 9).\n")
+    assert domain_block_set(str(other)) == {("2x2", "r"): 3, ("2x4", "y"): 2}
+    assert is_valid(parse_blocks("d22(0,0,0,r). d22(2,0,0,r)."),
+                    block_set=domain_block_set(str(other)))
+    assert domain_block_set(str(tmp_path / "none.pl")) is None
