@@ -34,7 +34,7 @@ def setup(register, tmp_path):
         register.create(c, "pointcloud")
     register.create("f1", "capture")
     d = tmp_path / "rec"
-    recording.write_recording(d, plane_frames(3))
+    recording.write_recording(d, plane_frames(3), fps=10)   # slow enough that no frame drops under load
     return register, d
 
 

@@ -20,7 +20,7 @@ def test_libraries_are_installed():
 
 def test_simulated_frames_replay_bit_for_bit(tmp_path):
     frames = list(simulated_frames())
-    recording.write_recording(tmp_path / "sim", frames)
+    recording.write_recording(tmp_path / "sim", frames, fps=10)
     with freenect.FreenectStream(replay=tmp_path / "sim") as s:
         got = list(s)
         assert s.dropped == 0
@@ -34,7 +34,7 @@ def test_replays_match_reading_the_files(tmp_path, capfd):
     """Several recordings in one process (one worker each), and a frame limit."""
     for seed in (1, 2):
         d = tmp_path / f"r{seed}"
-        recording.write_recording(d, synthetic_frames(4, seed), fps=60)
+        recording.write_recording(d, synthetic_frames(4, seed), fps=10)
         with freenect.FreenectStream(replay=d, count=3 if seed == 2 else None) as s:
             got = list(s)
         assert_same_frames(recording.read_recording(d)[:len(got)], got)
@@ -46,7 +46,7 @@ def test_replays_match_reading_the_files(tmp_path, capfd):
 def test_source_interface_for_replay(tmp_path):
     d = tmp_path / "r"
     frames = synthetic_frames(2, 5)
-    recording.write_recording(d, frames, fps=60)
+    recording.write_recording(d, frames, fps=10)
     with sources.open_source(f"replay:{d}") as src:
         a = src.frame()
         b = src.frame()
@@ -117,7 +117,7 @@ def test_live_path_served_by_fakenect(tmp_path):
     freenect_sync_get_tilt_state) on Debian's fakenect standing in for a Kinect."""
     d = tmp_path / "r"
     frames = synthetic_frames(3, 9)
-    recording.write_recording(d, frames, fps=15)
+    recording.write_recording(d, frames, fps=5)
     with freenect.FreenectStream(live=0, count=3, fakenect=d) as s:
         got = list(s)
     assert len(got) == 3

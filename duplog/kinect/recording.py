@@ -230,23 +230,24 @@ def pair_entries(entries):
     return out
 
 
-def load_depth(path, offset=len(PGM_HEADER)):
-    """A d-*.pgm file -> (480, 640) uint16 raw disparity."""
+def _load_body(path, offset, size):
     with open(path, "rb") as fh:
         fh.seek(offset)
-        data = fh.read(DEPTH_BYTES)
-    if len(data) != DEPTH_BYTES:
+        data = fh.read(size)
+    if len(data) != size:
         raise RecordingError(f"{path} is truncated")
+    return data
+
+
+def load_depth(path, offset=len(PGM_HEADER)):
+    """A d-*.pgm file -> (480, 640) uint16 raw disparity."""
+    data = _load_body(path, offset, DEPTH_BYTES)
     return np.frombuffer(data, "<u2").reshape(HEIGHT, WIDTH).astype(np.uint16)
 
 
 def load_video(path, offset=len(PPM_HEADER)):
     """An r-*.ppm file -> (480, 640, 3) uint8 RGB."""
-    with open(path, "rb") as fh:
-        fh.seek(offset)
-        data = fh.read(VIDEO_BYTES)
-    if len(data) != VIDEO_BYTES:
-        raise RecordingError(f"{path} is truncated")
+    data = _load_body(path, offset, VIDEO_BYTES)
     return np.frombuffer(data, np.uint8).reshape(HEIGHT, WIDTH, 3).copy()
 
 

@@ -156,16 +156,20 @@ def find_kinects(find=None):
     return out
 
 
+def _pick(kinects, index, none):
+    """Kinect ``index`` of ``kinects``; NoKinectError (message ``none`` if there are none)."""
+    if not kinects:
+        raise NoKinectError(none)
+    if not 0 <= index < len(kinects):
+        raise NoKinectError(f"there is no kinect:{index}: fnect --list shows the {len(kinects)} found")
+    return kinects[index]
+
+
 def open_motor(index=0, find=None):
     """The Motor of Kinect number ``index``; NoKinectError naming the fix if there is none."""
-    kinects = find_kinects(find)
-    if not kinects:
-        raise NoKinectError(
-            "no Kinect v1 on USB (vendor 045e, products 02ae/02b0/02ad): plug it in and "
-            "give it its own power supply (the USB port alone cannot drive it)")
-    if index >= len(kinects):
-        raise NoKinectError(f"there is no kinect:{index}: fnect --list shows the {len(kinects)} found")
-    k = kinects[index]
+    k = _pick(find_kinects(find), index,
+              "no Kinect v1 on USB (vendor 045e, products 02ae/02b0/02ad): plug it in and "
+              "give it its own power supply (the USB port alone cannot drive it)")
     if k.model == "1473":
         if k.audio is None:
             raise NoKinectError(f"kinect:{index} is a model 1473 but its audio device (02ad) is missing")
@@ -263,14 +267,9 @@ def check_kinect(index=0, find=None, access=None):
     """
     import os
     access = access or os.access
-    kinects = [k for k in find_kinects(find) if k.camera is not None]
-    if not kinects:
-        raise NoKinectError(
-            "no Kinect v1 camera on USB (vendor 045e, product 02ae): plug it in, with its own "
-            "power supply, or use a recording (replay:DIR) or the simulator (sim:demo)")
-    if index >= len(kinects):
-        raise NoKinectError(f"there is no kinect:{index}: fnect --list shows the {len(kinects)} found")
-    k = kinects[index]
+    k = _pick([k for k in find_kinects(find) if k.camera is not None], index,
+              "no Kinect v1 camera on USB (vendor 045e, product 02ae): plug it in, with its own "
+              "power supply, or use a recording (replay:DIR) or the simulator (sim:demo)")
     for what, dev in (("camera", k.camera), ("motor", k.motor)):
         if dev is None:
             continue
