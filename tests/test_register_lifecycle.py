@@ -186,3 +186,20 @@ def test_datalab_c_exports_the_register_and_passes_the_status(run_tool, tmp_path
         assert Register.attach(name).name == name  # started, and left running
     finally:
         stop_register(name)
+
+
+def test_sweep_removes_dead_registers_only(run_tool, register):
+    name = unique_register_name("dead")
+    pid = start_register(name)
+    try:
+        reg = Register.attach(name)
+        fill_register(reg)
+        register.create("s1", "string")
+        os.kill(pid, signal.SIGKILL)
+        wait_dead(pid)
+        out = run_tool("datalab", "--sweep")
+        assert out.returncode == 0 and name in out.stdout and register.name not in out.stdout
+        assert shm_entries(reg.paths) == [] and not os.path.exists(reg.paths.dir)
+        assert len(shm_entries(register.paths)) == 2 and register.string("s1").read() == ""
+    finally:
+        stop_register(name)

@@ -209,3 +209,48 @@ def run_script(register, script, args):
         raise UsageError(f"{script} is not executable: chmod +x {script}") from None
     except OSError as exc:
         raise UsageError(f"cannot run {script}: {exc.strerror}") from None
+
+
+def sweep_dead():
+    """Remove what dead registers of this user left (segments, sockets, directories).
+
+    A register counts as dead when no process holds its daemon.lock.  Returns
+    the names of the registers swept.
+    """
+    from .daemon import sweep
+    from .paths import SHM_DIR, runtime_base
+
+    base = runtime_base(create=False)
+    names = set()
+    try:
+        names.update(d for d in os.listdir(base) if os.path.isdir(os.path.join(base, d)))
+    except FileNotFoundError:
+        pass
+    prefix = f"duplog.{os.getuid()}."
+    try:
+        for e in os.listdir(SHM_DIR):
+            if e.startswith(prefix):
+                names.add(e[len(prefix):].split(".", 1)[0])
+    except OSError:
+        pass
+    swept = []
+    for name in sorted(names):
+        try:
+            paths = RegisterPaths(name)
+        except ValidationError:
+            continue
+        if daemon_alive(paths):
+            continue
+        sweep(paths)
+        for p in (paths.daemon_lock, paths.log_file):
+            try:
+                os.unlink(p)
+            except OSError:
+                pass
+        for d in (paths.locks, paths.dir):
+            try:
+                os.rmdir(d)
+            except OSError:
+                pass
+        swept.append(name)
+    return swept
