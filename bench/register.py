@@ -6,7 +6,8 @@ Starts a register of its own (bench<pid>), and measures, in one run:
 
 1. a 1.2-million-point cloud (xyz float32 + rgb uint8, 18 MB) written by this
    process and read by another: median write time, median read time, and
-   their sum, against a plain numpy copy of the same arrays (the baseline);
+   their sum, against a plain numpy copy of the same arrays (the baseline;
+   also measured inside the reading process, on the arrays it just read);
 2. from a write in this process to a reader waiting in another (h.wait):
    median latency;
 3. the start-up of ``tools/str --get s1`` (median of whole runs), against a
@@ -48,7 +49,10 @@ while True:
         t0 = time.perf_counter(); xyz, rgb = h.read(); t1 = time.perf_counter()
         if len(xyz) == 0:
             break
-        print(f"{t1 - t0:.9f} {len(xyz)}", flush=True)
+        # The same copy done by numpy in this (the reading) process, as a second baseline.
+        t2 = time.perf_counter(); c1, c2 = xyz.copy(), rgb.copy(); t3 = time.perf_counter()
+        print(f"{t1 - t0:.9f} {t3 - t2:.9f} {len(xyz)}", flush=True)
+        del xyz, rgb, c1, c2
     else:
         text = h.read()
         if text == "end":
@@ -77,7 +81,7 @@ def bench_cloud(reg, reps):
     h = reg.cloud("big")
     h.write(xyz, rgb)  # first write grows the segment; not timed
     reader = spawn_reader(reg, "big", "cloud")
-    copies, writes, reads = [], [], []
+    copies, writes, reads, reader_copies = [], [], [], []
     for _ in range(reps):
         t0 = time.perf_counter()
         a, b = xyz.copy(), rgb.copy()
@@ -86,12 +90,13 @@ def bench_cloud(reg, reps):
         t0 = time.perf_counter()
         h.write(xyz, rgb)
         writes.append(time.perf_counter() - t0)
-        dt, n = reader.stdout.readline().split()
+        dt, dc, n = reader.stdout.readline().split()
         assert int(n) == N_POINTS
         reads.append(float(dt))
+        reader_copies.append(float(dc))
     h.clear()
     reader.wait(timeout=30)
-    return copies, writes, reads
+    return copies, writes, reads, reader_copies
 
 
 def bench_latency(reg, reps):
@@ -133,7 +138,7 @@ def main():
     name = f"bench{os.getpid()}"
     reg, _ = admin.start(name)
     try:
-        copies, writes, reads = bench_cloud(reg, a.reps)
+        copies, writes, reads, reader_copies = bench_cloud(reg, a.reps)
         lat = bench_latency(reg, 10 * a.reps)
         tool_times, bare = bench_startup(reg, a.reps)
     finally:
@@ -143,7 +148,9 @@ def main():
     print(f"cloud of {N_POINTS} points (18 MB), {a.reps} runs, medians:")
     print(f"  numpy copy (baseline)      {c:8.2f} ms")
     print(f"  write (this process)       {w:8.2f} ms   {w / c:5.2f} x copy")
+    rc = median_ms(reader_copies)
     print(f"  read (another process)     {r:8.2f} ms   {r / c:5.2f} x copy")
+    print(f"  numpy copy in the reader   {rc:8.2f} ms   (read = {r / rc:4.2f} x this copy)")
     print(f"  write + read               {wr:8.2f} ms   {wr / c:5.2f} x copy   (goal: within 2x)")
     lm = median_ms(lat)
     print(f"write -> waiting reader latency, {len(lat)} runs: median {lm:.3f} ms, "
