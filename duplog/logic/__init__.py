@@ -1,0 +1,43 @@
+"""Steps III and IV: ProbLog knowledge bases turn bins into blocks and blocks into an assembly.
+
+* :mod:`duplog.logic.engine` - ProbLog 2 with a knowledge base loaded once; the
+  most probable explanation (problog_max) of a query;
+* :mod:`duplog.logic.block_grouping` - step III, algorithm 1 around kb/block_grouping.pl;
+* :mod:`duplog.logic.assembly_grouping` - step IV around kb/assembly_grouping.pl;
+* :mod:`duplog.logic.queries` - the query text that form writes and probfilter reads.
+
+``group_blocks(bins)`` and ``group_assembly(blocks)`` run the steps in process
+with the default knowledge bases (loaded once per process).  Importing this
+package imports no ProbLog; the first call does.
+"""
+
+import os
+
+from .engine import DEFAULT_DOMAIN, KB_DIR
+
+_LOADED = {}
+
+
+def knowledge_base(name_or_path, domain=DEFAULT_DOMAIN):
+    """A KnowledgeBase for a kb/ file name or a path, loaded once per process."""
+    path = name_or_path if os.sep in name_or_path else os.path.join(KB_DIR, name_or_path)
+    key = (os.path.abspath(path), domain and os.path.abspath(domain))
+    kb = _LOADED.get(key)
+    if kb is None:
+        from .engine import KnowledgeBase
+        kb = _LOADED[key] = KnowledgeBase(path, domain=domain)
+    return kb
+
+
+def group_blocks(bins, kb=None):
+    """Step III: bins -> the block representation, a sorted list of d22 Blocks."""
+    from . import block_grouping
+    blocks, _ = block_grouping.run(kb or knowledge_base(block_grouping.KB_NAME), bins)
+    return blocks
+
+
+def group_assembly(blocks, kb=None):
+    """Step IV: d22 blocks -> the assembly representation, a sorted list of Blocks."""
+    from . import assembly_grouping
+    assembly, _ = assembly_grouping.run(kb or knowledge_base(assembly_grouping.KB_NAME), blocks)
+    return assembly

@@ -1,0 +1,86 @@
+% DupLog step III: block grouping (thesis 5.2, algorithm 1, table 5.1).
+%
+% Bins -> 2x2 blocks.  probfilter asks one query per block layer and colour,
+% highest layer first (algorithm 1): "grouping" for the bins D' of that layer
+% and colour, given the blocks R found before.  The answer is problog_max's:
+% the single most probable explanation, i.e. the set of probabilistic facts
+% below that makes "grouping" true with the largest product of probabilities
+% (facts not used cost nothing).  ProbLog 2 has no problog_max; probfilter
+% grounds this program with ProbLog 2 and finds that explanation exactly as a
+% weighted MaxSAT problem over the ground formula (see duplog/logic/engine.py).
+% Not ProbLog 2's mpe: that multiplies in 1 - p of every unused fact, so each
+% window left out would cost 0.05 and each bin not called noise 0.98, and
+% table 5.1 would no longer hold.
+%
+% Table 5.1 with these parameters: a window with N of its 8 bins seen is a
+% block with P_block * P_fn^(8-N), its bins are noise with P_fp^N:
+%   N = 8: 0.95     vs 2.6e-14      N = 3: 3.0e-4  vs 8.0e-6
+%   N = 7: 0.19     vs 1.3e-12      N = 2: 6.1e-5  vs 4.0e-4   (noise wins)
+%   N = 6: 0.038    vs 6.4e-11      N = 1: 1.2e-5  vs 0.02
+%
+% The data of a query (added by probfilter from the query's bins, never
+% written here; coordinates in bins, see duplog/logic/block_grouping.py):
+%   group(L, C).         the query is for block layer L (bins y = 2L, 2L+1), colour C
+%   column(X, Z, N).     column (X, Z) of the layer holds N (1 or 2) bins of D'
+%   window(X, Z, N, T).  the 2x2x2 window with lowest bin (X, Z, 2L) holds N bins
+%                        of D'; T of its four columns are taken by blocks of R
+%   covers(QX, QZ, X, Z).  window (QX, QZ) contains column (X, Z)
+%   overlap(X1, Z1, X2, Z2).  two windows share a column (first before second)
+% A query holds one cluster of D': Python splits D' where no window can reach
+% from one part to the other (columns more than two apart), as algorithm 1
+% splits by layer and colour.
+% The geometry facts are arithmetic on coordinates, done in Python: ProbLog's
+% grounder spends about 0.1 ms per call, and the same arithmetic as rules made
+% a one-block query seven times slower.
+
+% --- parameters (thesis 5.2) -------------------------------------------------
+param(p_block, 0.95).    % a group of bins is a 2x2 Duplo block
+param(p_fn, 0.2).        % a bin of a block is missing (false negative)
+param(p_fp, 0.02).       % a bin is noise (false positive)
+bins_per_block(8).       % CR2: a 2x2 block fills 2 x 2 x 2 bins
+
+% --- candidate blocks ----------------------------------------------------------
+% CR1: the window lies inside grid G.
+inside(X, Z) :- grid_bound(B), X >= -B, Z >= -B, X + 2 =< B, Z + 2 =< B.
+
+% A window holding N bins is worth considering only if, as a block, it is more
+% probable than its N bins as noise (table 5.1: N >= 3 here).  This prunes
+% nothing the optimum could use: replacing such a block by noise on its bins is
+% more probable and frees its columns.  worth/1 does not depend on a query's
+% data: probfilter evaluates it once when it loads the knowledge base and sends
+% only windows worth considering (see duplog/logic/block_grouping.py).
+worth(N) :-
+    param(p_block, PB), param(p_fn, PF), param(p_fp, PN), bins_per_block(M),
+    between(1, M, N), PB * PF ** (M - N) > PN ** N.
+
+% A candidate block: a window inside G, on no column of an earlier block (CR7
+% against R), worth considering.
+candidate(X, Z, N) :- window(X, Z, N, 0), worth(N), inside(X, Z).
+
+% --- probabilistic facts ---------------------------------------------------------
+% block(X, Z, L, C): the window with lowest bin (X, Z) of layer L is a 2x2 block
+% of colour C; each of its 8 - N missing bins is a false negative.
+P :: block(X, Z, L, C) :-
+    group(L, C), candidate(X, Z, N),
+    param(p_block, PB), param(p_fn, PF), bins_per_block(M),
+    P is PB * PF ** (M - N).
+
+% noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
+% (A block fills whole columns of its layer, so a column's bins are either all
+% part of one block or all noise.)
+P :: noise(X, Z, L, C) :- group(L, C), column(X, Z, N), param(p_fp, PN), P is PN ** N.
+
+% --- the grouping ------------------------------------------------------------------
+% Every bin of D' is explained: part of a block, or noise.  (The rules call
+% block/4 with its position open, so that ProbLog grounds the candidates once.)
+covered(X, Z) :- group(L, C), block(QX, QZ, L, C), covers(QX, QZ, X, Z).
+explained(X, Z) :- group(L, C), noise(X, Z, L, C).
+explained(X, Z) :- covered(X, Z).
+unexplained :- column(X, Z, _), \+ explained(X, Z).
+
+% CR7: two blocks never share bins.
+overlapping :-
+    group(L, C), block(X1, Z1, L, C), block(X2, Z2, L, C), overlap(X1, Z1, X2, Z2).
+
+% The query: mostLikelyGrouping(D', R) of algorithm 1.
+grouping :- \+ unexplained, \+ overlapping.
