@@ -30,6 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from duplog.kinect import camera, recording  # noqa: E402
+from duplog.kinect import freenect  # noqa: E402
 from duplog.kinect.freenect import FreenectStream  # noqa: E402
 
 
@@ -93,16 +94,18 @@ def main():
                 n += 1
             return n, None
 
-        dropped = []
+        dropped, startup = [], []
 
         def stream(path):
             def run():
                 stamps = []
+                t_open = time.perf_counter()
                 with FreenectStream(replay=path) as s:
                     for _ in s:
                         stamps.append(time.perf_counter())
                     dropped.append(s.dropped)
                 n = len(stamps)
+                startup.append(stamps[0] - t_open)
                 return n, (n - 1) / (stamps[-1] - stamps[0])
             return run
 
@@ -132,6 +135,8 @@ def main():
         print(f"fnect -r: {r_fps:.1f} fps sustained using {r_cpu:.1f} ms CPU a frame = "
               f"{r_cpu * 30 / 10:.0f}% of one core at 30 fps ({r_cpu / pipe_cpu:.2f}x the numpy pipeline)")
         print(f"frames dropped by libfreenect: {sum(dropped)} of {a.frames * 2 * a.repeat}")
+        print(f"replay start-up to the first frame: median {statistics.median(startup):.2f} s "
+              f"(a worker process, libfreenect loaded, {freenect.LEAD_IN} s lead-in)")
     finally:
         subprocess.run([datalab, "--register", reg_name, "--stop"], capture_output=True)
         shutil.rmtree(work, ignore_errors=True)

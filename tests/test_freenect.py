@@ -128,3 +128,22 @@ def test_live_path_served_by_fakenect(tmp_path):
         assert g.accel in (frames[k].accel, frames[min(k + 1, 2)].accel)
         assert g.tilt in (frames[k].tilt, frames[min(k + 1, 2)].tilt)
     assert [np.array_equal(g.depth, f.depth) for g, f in zip(got, frames)] == [True] * 3
+
+
+def test_a_slow_reader_loses_old_frames_not_memory(tmp_path):
+    """Replay does not wait for its reader (nor does a Kinect): with a backlog of
+    two frames, a reader that sleeps gets fewer frames, each the right one, in order."""
+    import time
+    d = tmp_path / "r"
+    frames = synthetic_frames(12, 4)
+    recording.write_recording(d, frames, fps=200)
+    with freenect.FreenectStream(replay=d, backlog=2) as s:
+        got = [s.read()]
+        time.sleep(0.5)                       # the rest of the recording plays meanwhile
+        got += list(s)
+        dropped = s.dropped
+    assert 0 < len(got) < 12 and len(got) + dropped == 12
+    index = [[np.array_equal(g.depth, f.depth) for f in frames].index(True) for g in got]
+    assert index == sorted(set(index))
+    for g, k in zip(got, index):
+        assert g.timestamp == recording.read_recording(d)[k].timestamp

@@ -53,6 +53,7 @@ DEPTH_BYTES = WIDTH * HEIGHT * 2
 VIDEO_BYTES = WIDTH * HEIGHT * 3
 FREENECT_DEPTH_11BIT = 0
 FREENECT_VIDEO_RGB = 0
+BACKLOG = 32               # frames a stream may queue in the worker (about 1 s at 30 fps)
 
 _LIB_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib64",
              "/usr/lib", "/usr/local/lib")
@@ -142,17 +143,37 @@ def _reader(lib, kind, index, out, stop):
     state = ctypes.c_void_p()
     while not stop.is_set():
         if get(ctypes.byref(ptr), ctypes.byref(ts), index, fmt) != 0:
-            out.put(("error", kind))
+            out.put_latest(("error", kind))
             return
         data = ctypes.string_at(ptr, size)
         tilt = None
         if kind == "d" and out.live and lib.freenect_sync_get_tilt_state(ctypes.byref(state), index) == 0:
             tilt = ctypes.string_at(state, 12)
-        out.put((ts.value, data, tilt))
+        out.put_latest((ts.value, data, tilt))
 
 
 class _Stream(queue.Queue):
+    """The frames of one stream between its reader thread and the worker's main thread.
+
+    Bounded (BACKLOG frames, about a second): when the consumer falls behind,
+    the oldest frame goes, as a live Kinect drops frames nobody takes.
+    """
+
     live = False
+
+    def __init__(self, backlog=BACKLOG):
+        super().__init__(maxsize=backlog)
+
+    def put_latest(self, item):
+        while True:
+            try:
+                self.put_nowait(item)
+                return
+            except queue.Full:
+                try:
+                    self.get_nowait()
+                except queue.Empty:
+                    pass
 
 
 class _Writer:
@@ -206,7 +227,7 @@ def _take(q, positions, cursor, timeout):
 
 def _serve_replay(lib, plan, w):
     """Replay: emit the planned frames in order; skip those whose depth was dropped."""
-    dq, vq = _Stream(), _Stream()
+    dq, vq = _Stream(plan.get("backlog", BACKLOG)), _Stream(plan.get("backlog", BACKLOG))
     stop = threading.Event()
     for kind, q in (("d", dq), ("r", vq)):
         threading.Thread(target=_reader, args=(lib, kind, 0, q, stop), daemon=True).start()
@@ -390,7 +411,7 @@ class FreenectStream:
     :attr:`dropped` says how many recorded frames libfreenect did not deliver).
     """
 
-    def __init__(self, replay=None, live=None, count=None, fakenect=None):
+    def __init__(self, replay=None, live=None, count=None, fakenect=None, backlog=BACKLOG):
         if (replay is None) == (live is None):
             raise ValueError("give exactly one of replay= and live=")
         plan = None
@@ -399,6 +420,7 @@ class FreenectStream:
             plan, entries = replay_plan(replay if replay is not None else fakenect, count)
             self._stage = tempfile.mkdtemp(prefix="duplog-replay-")
             stage_recording(replay if replay is not None else fakenect, entries, self._stage)
+            plan["backlog"] = int(backlog)
         self.source = f"replay:{replay}" if replay is not None else f"kinect:{live}"
         self.dropped = 0
         self.frames_read = 0
