@@ -204,6 +204,18 @@ def test_same_seed_same_frames_other_seed_or_frame_differs():
     assert np.median(np.abs(za[both] - zd[both])) < 2.5
 
 
+def test_frames_do_not_depend_on_what_was_rendered_before():
+    blocks = [Block("d22", 1, 0, 0, "y")]
+    fresh = Simulator(blocks, SimOptions(seed=4)).render("r", frame=6)
+    used = Simulator(blocks, SimOptions(seed=4))
+    frames = [used.render(v, k) for k in range(7) for v in ("r", "f")]
+    again = used.render("r", frame=6)
+    assert np.array_equal(fresh.depth, again.depth) and np.array_equal(fresh.rgb, again.rgb)
+    # a live stream re-uses a view's ray casting, yet every frame's noise is new
+    depths = [f.depth for f in frames[::2]]
+    assert all(not np.array_equal(depths[k], depths[k + 4]) for k in range(3))
+
+
 def test_scan_has_four_views_with_frames_of_the_kinect_format():
     frames = simulate_scan([Block("d22", 0, 0, 0, "g")], SimOptions(seed=1))
     assert list(frames) == ["f", "l", "b", "r"]

@@ -36,6 +36,10 @@ PLATE_HALF = (N + 1) * DX   # mm, half the plate's side
 TABLE_HALF = (700.0, 700.0)  # mm, half the table's size along x and z (the Kinect's box on it)
 GRID_LINE_WIDTH = 0.8       # mm, printed bin lines on the plate
 
+# Threads open3d casts rays with (0: all cores).  Set DUPLOG_SIM_THREADS=1 where
+# several processes share the cores (their idle workers spin and cost CPU).
+NTHREADS = int(os.environ.get("DUPLOG_SIM_THREADS", "0") or 0)
+
 # Material ids of the environment (the blocks' materials are their index).
 MAT_TABLE = -1
 MAT_PLATE = -2
@@ -139,12 +143,12 @@ class _Scene:
         rays = np.empty(shape + (6,), np.float32)
         rays[..., :3] = origins
         rays[..., 3:] = directions
-        ans = self.scene.cast_rays(_tensor(rays))
+        ans = self.scene.cast_rays(_tensor(rays), nthreads=NTHREADS)
         t = ans["t_hit"].numpy()
         gid = ans["geometry_ids"].numpy()
         mats = np.append(np.asarray(self._materials, np.int32), MAT_NONE)
         hit = np.isfinite(t)
-        mat = mats[np.where(hit, gid, len(self._materials)).astype(np.intp)]
+        mat = np.take(mats, np.where(hit, gid, len(self._materials)).astype(np.intp))
         return Hits(t, mat, ans["primitive_normals"].numpy())
 
     def occluded(self, origins, directions, tfar):
@@ -155,7 +159,8 @@ class _Scene:
         rays = np.empty((n, 6), np.float32)
         rays[:, :3] = origins
         rays[:, 3:] = directions
-        return self.scene.test_occlusions(_tensor(rays), tnear=0.0, tfar=float(tfar)).numpy()
+        return self.scene.test_occlusions(_tensor(rays), tnear=0.0, tfar=float(tfar),
+                                         nthreads=NTHREADS).numpy()
 
 
 class AssemblyScene(_Scene):

@@ -32,8 +32,18 @@ The Kinect model (duplog.kinect.camera for intrinsics and the disparity fit):
   per-block colour variation, per-view light variation, a slight demosaicing
   blur and sensor noise.
 
-Everything random is drawn from numpy generators seeded by (options.seed,
-purpose, view, frame): the same options give identical frames.
+Frames: ``render(view, frame)``; a view's ray casting is cached (frame k uses
+ray-jitter variant k mod JITTER_VARIANTS), so a live stream of one view
+re-draws only the disparity noise, dropout and sensor noise after its first
+frames.  Every random draw comes from numpy generators seeded by
+(options.seed, purpose, view, frame or variant): the same options give
+identical frames, whatever was rendered before.
+
+A Frame's ``tilt`` is the motor's report (libfreenect: degrees, up > 0, so
+-22 for the default set-up) and ``accel`` the accelerometer counts at rest in
+our camera axes (see accel_counts).  The true pose: options.camera_pose(),
+options.true_capture_settings() (push included, as CaptureSettings' oz) and
+options.assembly_pose(view).
 """
 
 import math
@@ -214,9 +224,21 @@ def accel_counts(tilt_deg):
 # ---------------------------------------------------------------------------
 # colour helpers
 
+# Small-matrix products by hand: numpy's matmul hands (n, 3) @ (3, 3) to BLAS,
+# whose worker threads spin and double the CPU time on a shared machine.
+
 def _dot(a, b):
-    """Row-wise dot products of (n, 3) arrays (faster than einsum for 3 columns)."""
-    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+    """Dot products over the last axis of (..., 3) arrays (b may be one (3,) vector)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _rotate(R, a):
+    """(..., 3) vectors a -> R a, i.e. a @ R.T, float32 for float32 input."""
+    R = np.asarray(R, a.dtype)
+    out = np.empty(a.shape, a.dtype)
+    for k in range(3):
+        out[..., k] = a[..., 0] * R[k, 0] + a[..., 1] * R[k, 1] + a[..., 2] * R[k, 2]
+    return out
 
 
 def _srgb_to_linear(c):
@@ -354,7 +376,7 @@ class Simulator:
         """
         R = self.pose.rotation().astype(np.float32)
         origin = self.pose.to_world(eye_cam[None])[0].astype(np.float32)
-        dirs = d_cam @ R.T
+        dirs = _rotate(R, d_cam)
         he = self.env.cast(origin, dirs)
         t, mat, n = he.t, he.material, he.normal
         corners = self._world_corners(transform)
@@ -365,10 +387,10 @@ class Simulator:
                 M, m = transform
                 sub = np.ascontiguousarray(dirs[v0:v1, u0:u1])
                 M32 = M.astype(np.float32)
-                ha = self.scene.cast(((origin - m) @ M).astype(np.float32), sub @ M32)
+                ha = self.scene.cast(((origin - m) @ M).astype(np.float32), _rotate(M32.T, sub))
                 nearer = ha.t < t[v0:v1, u0:u1]
                 if nearer.any():
-                    na = ha.normal[nearer] @ M32.T
+                    na = _rotate(M32, ha.normal[nearer])
                     flip = _dot(na, sub[nearer]) > 0
                     na[flip] *= -1
                     t[v0:v1, u0:u1][nearer] = ha.t[nearer]
@@ -387,8 +409,8 @@ class Simulator:
             return out
         M, m = transform
         M32 = M.astype(np.float32)
-        p = ((np.take(points_w, idx, axis=0) - m) @ M).astype(np.float32)
-        d = np.ascontiguousarray(np.take(np.broadcast_to(dirs_w, points_w.shape), idx, axis=0) @ M32)
+        p = _rotate(M32.T, np.take(points_w, idx, axis=0) - m.astype(np.float32))
+        d = _rotate(M32.T, np.take(np.broadcast_to(dirs_w, points_w.shape), idx, axis=0))
         out[idx] = self.scene.occluded(p, d, tfar)
         return out
 
@@ -450,7 +472,7 @@ class Simulator:
             # the IR projector must light the point too
             q = dc * zv[:, None] - PROJECTOR_MM.astype(np.float32)        # camera axes, from the projector
             R = self.pose.rotation().astype(np.float32)
-            to_hit = q @ R.T                                                # world axes
+            to_hit = _rotate(R, q)                                          # world axes
             cos_p = np.abs(_dot(nv, to_hit)) / np.sqrt(_dot(q, q))
             keep &= self._incidence_keep(cos_p, rng)
             corners = self._world_corners(transform)
@@ -523,9 +545,9 @@ class Simulator:
         origin = self.pose.to_world(eye[None])[0].astype(np.float32)
         pts = origin + dirs * np.where(hit, t, np.float32(0.0))[..., None]
         mat = plate_material(pts, mat)
-        albedo = self._albedo[mat + 4]
+        albedo = np.take(self._albedo, mat + 4, axis=0)
         L = self.light_dir.astype(np.float32)
-        lam = np.clip(n @ L, 0.0, None)
+        lam = np.clip(_dot(n, L), 0.0, None)
         if o.cast_shadows:
             self._cast_shadows(pts, n, lam, hit, transform)
         level = o.light * math.exp(o.light_jitter * float(_clipped_normal(_rng(o.seed, _COLOURS, vi), 1)[0]))
@@ -536,7 +558,7 @@ class Simulator:
         np.minimum(lin, np.float32(1.0), out=lin)
         lin *= np.float32(_LUT_N - 1)
         lin += np.float32(0.5)
-        return _blur121(_SRGB_LUT[lin.astype(np.int32)])
+        return _blur121(np.take(_SRGB_LUT, lin.astype(np.int32)))
 
     def _rgb_frame(self, img, rng):
         """(480, 640, 3) uint8 RGB of one frame: the view's image plus sensor noise."""
@@ -581,11 +603,11 @@ class Simulator:
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(L, e1)
         ca, cb, ch = corners @ e1, corners @ e2, corners @ L
-        a = pts @ e1.astype(np.float32)
+        a = _dot(pts, e1.astype(np.float32))
         cand = hit & (lam > 0) & (a >= ca.min()) & (a <= ca.max())
-        b = pts @ e2.astype(np.float32)
+        b = _dot(pts, e2.astype(np.float32))
         cand &= (b >= cb.min()) & (b <= cb.max())
-        cand &= pts @ L.astype(np.float32) < ch.max()
+        cand &= _dot(pts, L.astype(np.float32)) < ch.max()
         idx = np.flatnonzero(cand)
         p = np.take(pts.reshape(-1, 3), idx, axis=0) + np.float32(0.05) * np.take(
             n.reshape(-1, 3), idx, axis=0)
