@@ -11,7 +11,7 @@ import pytest
 from duplog.capture import percept
 from duplog.kinect import camera, recording
 
-from capture_frames import assert_same_frames, simulated_frames, synthetic_frames
+from capture_frames import assert_same_frames
 from conftest import tool_path
 
 
