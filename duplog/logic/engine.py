@@ -108,7 +108,9 @@ class KnowledgeBase:
             except OSError as exc:
                 raise KnowledgeBaseError(
                     f"cannot read knowledge base {p}: {exc.strerror}: give an existing .pl file") from None
-        self._engine = DefaultEngine()
+        # A query may bring no facts of a data predicate (no overlapping input,
+        # say): calls to predicates without clauses fail instead of raising.
+        self._engine = DefaultEngine(unknown=DefaultEngine.UNKNOWN_FAIL)
         try:
             self._db = self._engine.prepare(PrologString("\n".join(texts)))
         except Exception as exc:  # ProbLog's parse errors are of many types

@@ -1,0 +1,51 @@
+"""Step IV, assembly grouping (thesis 5.3): 2x2 blocks -> d22, d24, d42 blocks.
+
+One query for the whole block representation R, as the thesis asked.  Python
+translates facts both ways: the d22 blocks of R into ``cube`` facts with their
+geometry (which block rests on which, which overlap), the chosen ``block``
+facts of the best explanation into Block records.  kb/assembly_grouping.pl
+decides.
+"""
+
+from ..errors import RepresentationError
+from ..representation import Block
+
+KB_NAME = "assembly_grouping.pl"
+GOAL = "assembly"
+
+
+def query_facts(blocks):
+    """The data facts of the assembly query (see the head of kb/assembly_grouping.pl).
+
+    ``blocks``: d22 Blocks (x, z lowest bin, y layer).  Returns [(functor, args)].
+    """
+    cubes = sorted(set(blocks), key=lambda b: (b.y, b.x, b.z, b.c))
+    for b in cubes:
+        if b.kind != "d22":
+            raise RepresentationError(
+                f"{b.fact()}: step IV groups 2x2 blocks: give the block representation (d22 facts)")
+    facts = [("cube", (b.x, b.z, b.y, b.c)) for b in cubes]
+    by_layer = {}
+    for b in cubes:
+        by_layer.setdefault(b.y, []).append(b)
+    for b in cubes:
+        for u in by_layer.get(b.y - 1, ()):
+            if abs(b.x - u.x) < 2 and abs(b.z - u.z) < 2:
+                facts.append(("rests_on", (b.x, b.z, b.y, u.x, u.z)))
+    for layer, row in by_layer.items():
+        for i, a in enumerate(row):
+            for b in row[i + 1:]:
+                if abs(a.x - b.x) < 2 and abs(a.z - b.z) < 2:
+                    facts.append(("clash", (a.x, a.z, b.x, b.z, layer)))
+    return facts
+
+
+def run(kb, blocks, k=1):
+    """Step IV with knowledge base ``kb``: (assembly, [Explanation]) with up to k explanations."""
+    if not blocks:
+        return [], []
+    expl = kb.explain(GOAL, query_facts(blocks), k=k)
+    assembly = []
+    if expl:
+        assembly = [Block(kind, x, z, y, c) for kind, x, z, y, c in expl[0].with_functor("block")]
+    return sorted(assembly, key=lambda b: (b.y, b.x, b.z, b.c)), expl

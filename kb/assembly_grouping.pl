@@ -1,0 +1,93 @@
+% DupLog step IV: assembly grouping (thesis 5.3, table 5.2).
+%
+% 2x2 blocks (the block representation of step III) -> the assembly
+% representation: d22, d24 and d42 blocks.  probfilter asks one query,
+% "assembly", for all blocks R of a scan.  As in step III the answer is
+% problog_max's: the single most probable explanation, the set S of
+% probabilistic facts below that makes "assembly" true with the largest
+% product of probabilities (facts outside S cost nothing), found exactly by
+% probfilter as a weighted MaxSAT problem over ProbLog 2's ground formula
+% (duplog/logic/engine.py).  The chosen block/5 facts are the assembly.
+%
+% Each 2x2 block of R is explained once: as a d22 (P_d22), as a tile of a 2x4
+% made with a bordering block of its colour (d24 or d42, one fact P_d24 or
+% P_d42 for the whole brick), or as noise (P_noise).  Without constraints two
+% d22 (0.36) beat one 2x4 (0.15); under SR1 there is one 2x2 per colour, so two
+% same-coloured 2x2 side by side become one 2x4 (0.15) rather than a d22 and
+% noise (0.006), as long as a 2x4 of that colour is left.
+%
+% Block kinds, their tiles and the fixed set D are facts of kb/domain.pl: a new
+% block size (say d26 with three tiles) or lifting SR1 changes those facts, not
+% the rules below.
+%
+% The data of a query (added by probfilter, never written here; bins, layers):
+%   cube(X, Z, L, C).            a 2x2 block of R: lowest bin (X, Z), layer L, colour C
+%   rests_on(X, Z, L, X2, Z2).   cube (X2, Z2, L-1) lies under part of cube (X, Z, L)
+%   clash(X1, Z1, X2, Z2, L).    two cubes of layer L overlap (hand-written input only)
+
+% --- parameters (thesis 5.3) -------------------------------------------------
+param(p_d22, 0.60).      % a 2x2 block is a Duplo 2x2
+param(p_d24, 0.15).      % two bordering 2x2 blocks are one 2x4, long side along z
+param(p_d42, 0.15).      % two bordering 2x2 blocks are one 4x2, long side along x
+param(p_noise, 0.01).    % a 2x2 block is noise
+kind_param(d22, p_d22).
+kind_param(d24, p_d24).
+kind_param(d42, p_d42).
+
+% --- candidate blocks (constraints v and vi: CR2, CR3) ---------------------------
+% fits(K, X, Z, L, C): the 2x2 blocks of R of colour C tile a block of kind K
+% with lowest bin (X, Z) in layer L.
+gap(K, X, Z, L, C) :- tile(K, DX, DZ), X2 is X + DX, Z2 is Z + DZ, \+ cube(X2, Z2, L, C).
+fits(K, X, Z, L, C) :- cube(X, Z, L, C), kind(K, _, _, _), \+ gap(K, X, Z, L, C).
+
+% part(K, X, Z, L, C, PX, PZ): that block is made of the 2x2 block at (PX, PZ, L).
+part(K, X, Z, L, C, PX, PZ) :- fits(K, X, Z, L, C), tile(K, DX, DZ), PX is X + DX, PZ is Z + DZ.
+
+% --- probabilistic facts ---------------------------------------------------------
+% block(K, X, Z, L, C): the assembly has a block of kind K there.
+P :: block(K, X, Z, L, C) :- fits(K, X, Z, L, C), kind_param(K, Name), param(Name, P).
+% noise(X, Z, L, C): the 2x2 block of R there is no block at all.
+P :: noise(X, Z, L, C) :- cube(X, Z, L, C), param(p_noise, P).
+
+% --- the assembly ----------------------------------------------------------------
+% kept(X, Z, L): the 2x2 block at (X, Z, L) is part of a block of the assembly.
+kept(PX, PZ, L) :- block(K, X, Z, L, C), part(K, X, Z, L, C, PX, PZ).
+
+% Every 2x2 block of R is explained: part of a block, or noise.
+explained(X, Z, L, C) :- noise(X, Z, L, C).
+explained(X, Z, L, _) :- kept(X, Z, L).
+unexplained :- cube(X, Z, L, C), \+ explained(X, Z, L, C).
+
+% ii, CR7: blocks never share bins: no 2x2 block of R is part of two blocks,
+% and of two overlapping 2x2 blocks of R at most one is kept.
+shared :-
+    block(K1, X1, Z1, L, C1), part(K1, X1, Z1, L, C1, PX, PZ),
+    block(K2, X2, Z2, L, C2), b(K1, X1, Z1, C1) @< b(K2, X2, Z2, C2),
+    part(K2, X2, Z2, L, C2, PX, PZ).
+clashing :- clash(X1, Z1, X2, Z2, L), kept(X1, Z1, L), kept(X2, Z2, L).
+
+% iii and iv, CR5 and CR6: a kept 2x2 block stands when it is on the ground,
+% stands on a standing block directly under it, hangs under a standing block
+% directly above it, or belongs to a block another part of which stands.
+% (Least-model semantics: blocks cannot hold each other up in a circle.)
+stands(X, Z, 0) :- kept(X, Z, 0).
+stands(X, Z, L) :-
+    rests_on(X, Z, L, X2, Z2), kept(X, Z, L), L1 is L - 1, stands(X2, Z2, L1).
+stands(X, Z, L) :-
+    L2 is L + 1, rests_on(X2, Z2, L2, X, Z), kept(X, Z, L), stands(X2, Z2, L2).
+stands(PX, PZ, L) :-
+    part(K, X, Z, L, C, PX, PZ), block(K, X, Z, L, C),
+    part(K, X, Z, L, C, QX, QZ), b(QX, QZ) \= b(PX, PZ), stands(QX, QZ, L).
+floating :- cube(X, Z, L, _), L > 0, kept(X, Z, L), \+ stands(X, Z, L).
+
+% i, SR1: no more blocks of a brick and colour than the fixed set D holds.
+too_many :- fixed_set, in_set(Brick, C, N), N1 is N + 1, chosen_at_least(N1, Brick, C, first).
+% chosen_at_least(K, Brick, C, After): K blocks of that brick and colour are
+% chosen, each after the one before in the standard order of terms.
+chosen_at_least(0, _, _, _).
+chosen_at_least(K, Brick, C, After) :-
+    K > 0, kind(Kind, _, _, Brick), block(Kind, X, Z, L, C),
+    B = b(Kind, X, Z, L), After @< B, K1 is K - 1, chosen_at_least(K1, Brick, C, B).
+
+% The query: the most probable assembly S given R, C and P.
+assembly :- \+ unexplained, \+ shared, \+ clashing, \+ floating, \+ too_many.
