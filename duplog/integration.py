@@ -84,17 +84,21 @@ def level(xyz, rgb, capture, drop_below=True):
     beyond the threshold and, with ``drop_below``, points below y = 0 dropped.
     """
     xyz, rgb = check_cloud(xyz, rgb, "the percept")
-    z = xyz[:, 2]
-    keep = z <= np.float32(capture.threshold)       # False for NaN too
-    if not keep.all():
-        xyz, rgb = xyz[keep], rgb[keep]
     r = tilt_rotation(capture.tilt).astype(np.float32)
     o = np.array([capture.ox, capture.oy, capture.oz], np.float32)
+    z = xyz[:, 2]
+    keep = z <= np.float32(capture.threshold)       # False for NaN too
+    if drop_below:
+        # The levelled y first, on its own: most points of a percept are the
+        # table, and only the points kept need the full rotation.
+        y = (xyz[:, 1] + o[1]) * r[1, 1]
+        y += (z + o[2]) * r[1, 2]
+        keep &= y >= 0
+    if not keep.all():
+        xyz, rgb = xyz[keep], rgb[keep]
     q = (xyz + o) @ r.T
     if drop_below:
-        above = q[:, 1] >= 0
-        if not above.all():
-            q, rgb = q[above], rgb[above]
+        q[:, 1] = np.maximum(q[:, 1], 0)            # rounding: y >= 0 exactly
     return q, rgb
 
 

@@ -45,6 +45,9 @@ Y_SCALE = DX / DY
 # are 18 bins high).
 MAX_LAYERS = 32
 
+# Points per chunk of the bin computation (its temporaries stay in the cache).
+CHUNK = 32768
+
 # The stud rule: a bin also needs this share of t_minpoints in its upper half.
 UPPER_SHARE = 0.25
 
@@ -130,12 +133,26 @@ def cell_index(xyz, octree, y_scale=Y_SCALE):
     """
     we, le = _grid_shape(octree)
     inv = np.array([1.0 / octree.dx, 2.0 / (octree.dy * y_scale), 1.0 / octree.dz], np.float32)
-    f = xyz * inv
-    f += np.array([octree.n + 1, 2, octree.n + 1], np.float32)
-    np.floor(f, out=f)
-    np.maximum(f, np.float32(0), out=f)
-    np.minimum(f, np.array([we - 1, 2 * le - 1, we - 1], np.float32), out=f)
-    return (f @ np.array([we * 2 * le, 1, 2 * le], np.float32)).astype(np.intp)
+    off = np.array([octree.n + 1, 2, octree.n + 1], np.float32)
+    # Just below the upper border's top, so that truncation stays in the border.
+    hi = np.array([we, 2 * le, we], np.float32) - np.float32(0.5)
+    w = np.array([we * 2 * le, 1, 2 * le], np.float32)
+    n = len(xyz)
+    out = np.empty(n, np.intp)
+    # In chunks that stay in the cache: the temporaries are reused, not faulted in.
+    buf = np.empty((min(n, CHUNK), 3), np.float32)
+    flat = np.empty(min(n, CHUNK), np.float32)
+    for s in range(0, n, CHUNK):
+        e = min(s + CHUNK, n)
+        f = buf[:e - s]
+        np.multiply(xyz[s:e], inv, out=f)
+        f += off
+        # Clamped to [0, border]; then truncation is floor (all values >= 0).
+        np.clip(f, np.float32(0), hi, out=f)
+        np.trunc(f, out=f)
+        np.matmul(f, w, out=flat[:e - s])
+        out[s:e] = flat[:e - s]
+    return out
 
 
 def _interior(octree):
