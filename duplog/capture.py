@@ -113,7 +113,8 @@ def run_capture(reg, name="f1", count=None, source=None, loop=True, on_percept=N
     cloud, and about once a second the measured frame rate into ``fps``; it
     re-reads the threshold when the settings change.  Stops when ``running``
     is cleared, after ``count`` percepts, or when a non-looping replay ends.
-    While it runs, the settings' annex says ``pid N``.
+    While it runs, the settings' annex says ``pid N``.  A new source or
+    target takes effect at the next run.
     """
     from .kinect import camera
     from .kinect.sources import open_source
