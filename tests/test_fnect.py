@@ -155,6 +155,7 @@ def test_bad_input_writes_nothing(setup, run_tool, tmp_path):
     _bad(run_tool, reg, "-r", "f1", "--source", f"replay:{d}", match="truncated")
     _bad(run_tool, reg, "--capture", "f1", "--into", "f", "--source", "webcam:0", match="unknown capture source")
     _bad(run_tool, reg, "--capture", "f1", "--into", "nocloud", "--source", "sim:demo", match="nocloud")
+    _bad(run_tool, reg, "-r", "f1", "--source", "kinect", match="no Kinect v1 camera on USB")
     _bad(run_tool, reg, "--tilt", "40", match="out of range")
     _bad(run_tool, reg, "--led", "purple", match="unknown LED colour")
     _bad(run_tool, reg, "--capture", "f1", "--source", "sim:demo", match="--into")
