@@ -70,6 +70,17 @@ def test_flat_plane_noise_grows_with_distance_squared():
     assert 1.8 < stds[1000.0] / stds[650.0] < 3.0
 
 
+def test_depth_noise_is_correlated_over_the_matching_window():
+    def neighbour_correlation(opts):
+        z = raw_to_mm(Simulator([], opts, pose=overhead(1000.0)).render("f").depth)[200:280, 260:380]
+        e = z - np.nanmean(z)
+        a, b = e[:, :-1].ravel(), e[:, 1:].ravel()
+        ok = np.isfinite(a) & np.isfinite(b)
+        return np.corrcoef(a[ok], b[ok])[0, 1]
+    assert neighbour_correlation(PLACED) > 0.5                  # noise_patch = 2 by default
+    assert abs(neighbour_correlation(PLACED.with_changes(noise_patch=0))) < 0.15
+
+
 def test_single_brick_points_lie_on_its_visible_faces():
     blocks = [Block("d22", -1, -1, 0, "r")]
     sim = Simulator(blocks, PLACED)

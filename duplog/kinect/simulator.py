@@ -15,7 +15,9 @@ The Kinect model (duplog.kinect.camera for intrinsics and the disparity fit):
 * depth: one ray per depth pixel (with sub-pixel jitter: lateral noise),
   first hit by open3d ray casting; camera z -> raw 11-bit disparity through
   Burrus's fit, with Gaussian noise added in disparity and rounded
-  (quantisation).  The noise's standard deviation in depth is
+  (quantisation); neighbouring pixels share their error (the Kinect matches
+  its dot pattern in windows of about 9 x 9 pixels: options.noise_patch).
+  The noise's standard deviation in depth is
   ``sigma_z = noise * (1.45 mm * (z / 650 mm)^2 + 0.1 mm / sqrt(z / 1 m) *
   theta^2 / (pi/2 - theta)^2)`` with theta the incidence angle (capped at 70
   deg): the quadratic law of Khoshelham & Oude Elberink (2012), about 1.45 mm
@@ -101,6 +103,7 @@ class SimOptions(Record):
 
     seed: int = _f(0, "", 0, 2 ** 31 - 1, "seed of every random draw")
     noise: float = _f(1.0, "", 0.0, 20.0, "scale of the random depth error (1 = Kinect v1)")
+    noise_patch: int = _f(2, "px", 0, 8, "depth noise correlated over +-this many pixels (0: none)")
     edge_jitter: float = _f(0.3, "px", 0.0, 5.0, "lateral noise: sub-pixel jitter of depth rays")
     dropout: float = _f(0.003, "", 0.0, 0.9, "share of depth pixels lost at random")
     grazing: float = _f(82.0, "deg", 30.0, 90.0, "incidence angle beyond which depth is lost")
@@ -158,7 +161,7 @@ class SimOptions(Record):
 
 
 PRESETS = {
-    "clean": dict(noise=0.0, edge_jitter=0.0, dropout=0.0, light_jitter=0.0,
+    "clean": dict(noise=0.0, noise_patch=0, edge_jitter=0.0, dropout=0.0, light_jitter=0.0,
                   colour_variation=0.0, rgb_noise=0.0, tilt_jitter=0.0, position_jitter=0.0,
                   misplacement=0.0, rotation=0.0, colour_temperature=6500.0),
     "default": {},
@@ -293,6 +296,35 @@ def _noise_field(seed):
         (HEIGHT + _FIELD_PAD, WIDTH + _FIELD_PAD, 3), dtype=np.float32)
     field.setflags(write=False)
     return field
+
+
+@lru_cache(maxsize=2)
+def _depth_noise_field(seed, patch):
+    """(H + pad, W + pad) float32 unit-variance noise, correlated over about +-patch pixels.
+
+    The Kinect matches its dot pattern in windows of about 9 x 9 pixels, so
+    neighbouring depth pixels share their error: white noise smoothed by a box
+    of 2 patch + 1 pixels twice along each axis, rescaled to unit variance.
+    """
+    f = _rng(seed, _FIELD, 1).standard_normal((HEIGHT + _FIELD_PAD, WIDTH + _FIELD_PAD))
+    for axis in (0, 1, 0, 1):
+        f = _box(f, 2 * patch + 1, axis)
+    f = (f - f.mean()) / f.std()
+    f = f.astype(np.float32)
+    f.setflags(write=False)
+    return f
+
+
+def _box(a, width, axis):
+    """Running mean of ``width`` samples along ``axis`` (edges: fewer samples)."""
+    a = np.moveaxis(a, axis, 0)
+    c = np.concatenate([np.zeros((1,) + a.shape[1:]), np.cumsum(a, axis=0)])
+    n = a.shape[0]
+    h = width // 2
+    hi = np.minimum(np.arange(n) + h + 1, n)
+    lo = np.maximum(np.arange(n) - h, 0)
+    out = (c[hi] - c[lo]) / (hi - lo).reshape((-1,) + (1,) * (a.ndim - 1))
+    return np.moveaxis(out, 0, axis)
 
 
 _ENV = None
@@ -502,7 +534,14 @@ class Simulator:
         o = self.options
         idx, raw, sigma_raw = geometry
         if o.noise > 0:
-            raw = raw + sigma_raw * rng.standard_normal(len(idx), dtype=np.float32)
+            if o.noise_patch > 0:
+                field = _depth_noise_field(o.seed, o.noise_patch)
+                dv, du = rng.integers(0, _FIELD_PAD, size=2)
+                sign = np.float32(1.0 if rng.random() < 0.5 else -1.0)
+                e = np.take(field[dv:dv + HEIGHT, du:du + WIDTH].reshape(-1), idx) * sign
+            else:
+                e = rng.standard_normal(len(idx), dtype=np.float32)
+            raw = raw + sigma_raw * e
         raw = np.rint(raw)
         keep = (raw >= 0) & (raw <= RAW_MAX_VALID)
         if o.dropout > 0:
