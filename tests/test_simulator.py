@@ -275,7 +275,8 @@ def test_options_are_validated():
 # --- the sim source -----------------------------------------------------------
 
 def test_sim_source_streams_fresh_frames_of_the_demo(tmp_path):
-    with SimSource.from_settings(CaptureSettings(source="sim:demo"), SimOptions(seed=2), fps=1000) as src:
+    settings = CaptureSettings(source="sim:demo")
+    with SimSource.from_settings(settings, SimOptions(seed=2), fps=1000) as src:
         a, b = src.frame(), src.frame()
         assert not np.array_equal(a.depth, b.depth)
         assert (a.depth != NO_DATA).mean() > 0.3
@@ -301,3 +302,7 @@ def test_sim_source_bad_assembly_is_one_clear_error(tmp_path):
     with pytest.raises(DuplogError) as info:
         SimSource.from_spec(f"sim:{bad}")
     assert "\n" not in str(info.value)
+    outside = tmp_path / "outside.pl"
+    outside.write_text("d22(4,0,0,r).\n")                 # x 4..5 leaves grid G (CR1)
+    with pytest.raises(DuplogError, match="outside grid G"):
+        SimSource.from_spec(f"sim:{outside}")

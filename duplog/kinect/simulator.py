@@ -49,7 +49,6 @@ options.assembly_pose(view).
 """
 
 import math
-import os
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -57,7 +56,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import FileFormatError, UsageError, ValidationError
-from ..grid import VIEW_ANGLES, VIEWS, view_rotation
+from ..grid import N, VIEW_ANGLES, VIEWS, view_rotation
 from ..settings import (DEFAULT_CAMERA_DISTANCE, DEFAULT_PUSH, DEFAULT_TILT, CaptureSettings,
                         Record, _f)
 from . import camera
@@ -111,7 +110,8 @@ class SimOptions(Record):
     light: float = _f(1.0, "", 0.05, 5.0, "light level (1 = a lit room)")
     light_jitter: float = _f(0.03, "", 0.0, 1.0, "relative change of the light level per view")
     ambient: float = _f(0.35, "", 0.0, 1.0, "share of light that comes from everywhere")
-    light_azimuth: float = _f(-30.0, "deg", -180.0, 180.0, "light direction, 0 = from the camera's side")
+    light_azimuth: float = _f(-30.0, "deg", -180.0, 180.0,
+                              "light direction, 0 = from the camera's side")
     light_elevation: float = _f(55.0, "deg", 5.0, 90.0, "light height above the table")
     cast_shadows: bool = _f(True, doc="bricks cast shadows of the light")
     colour_temperature: float = _f(4500.0, "K", 2000.0, 12000.0, "colour of the light")
@@ -502,7 +502,7 @@ class Simulator:
         keep = self._incidence_keep(cos_c, rng)
         if o.shadows:
             # the IR projector must light the point too
-            q = dc * zv[:, None] - PROJECTOR_MM.astype(np.float32)        # camera axes, from the projector
+            q = dc * zv[:, None] - PROJECTOR_MM.astype(np.float32)   # camera axes, from projector
             R = self.pose.rotation().astype(np.float32)
             to_hit = _rotate(R, q)                                          # world axes
             cos_p = np.abs(_dot(nv, to_hit)) / np.sqrt(_dot(q, q))
@@ -589,8 +589,10 @@ class Simulator:
         lam = np.clip(_dot(n, L), 0.0, None)
         if o.cast_shadows:
             self._cast_shadows(pts, n, lam, hit, transform)
-        level = o.light * math.exp(o.light_jitter * float(_clipped_normal(_rng(o.seed, _COLOURS, vi), 1)[0]))
-        s = (np.float32(o.ambient) + np.float32(1.0 - o.ambient) * lam) * np.float32(self._gain * level)
+        change = float(_clipped_normal(_rng(o.seed, _COLOURS, vi), 1)[0])
+        level = o.light * math.exp(o.light_jitter * change)
+        s = np.float32(o.ambient) + np.float32(1.0 - o.ambient) * lam
+        s *= np.float32(self._gain * level)
         lin = albedo * s[..., None]
         lin *= self._tint.astype(np.float32)
         lin[~hit] = np.asarray(BACKGROUND, np.float32) * np.float32(level)
@@ -709,7 +711,7 @@ def load_assembly(spec):
             f"sim:FILE with d22/d24/d42 facts") from None
     except UnicodeDecodeError:
         raise FileFormatError(f"assembly file {spec} is not text: write d22/d24/d42 facts") from None
-    return parse_blocks(text)
+    return parse_blocks(text, n=N)
 
 
 class SimSource:
