@@ -108,20 +108,30 @@ def worth_counts(kb):
 
 
 def run(kb, bins, k=1):
-    """Algorithm 1 with knowledge base ``kb`` (a KnowledgeBase).
+    """Algorithm 1 with knowledge base ``kb`` (a KnowledgeBase) on a bin representation.
 
     Returns (blocks, steps): the block representation R, and per query
     (layer, colour, [Explanation]) with up to k explanations, best first.
     """
+    return run_queries(kb, layer_queries(bins), k=k)
+
+
+def run_queries(kb, parts, k=1):
+    """Algorithm 1 over given parts [(layer, colour, bins)], in the order given.
+
+    Each part is split into independent clusters; the blocks found so far in a
+    layer (R) are the context of the next query of that layer (CR7).
+    """
     found = []
     steps = []
-    for layer, colour, part in layer_queries(bins):
+    worth = worth_counts(kb)
+    for layer, colour, part in parts:
         taken = ground_columns(found, layer)
         for cluster in clusters(part):
-            facts = query_facts(layer, colour, cluster, taken, worth_counts(kb))
+            facts = query_facts(layer, colour, cluster, taken, worth)
             expl = kb.explain(GOAL, facts, k=k)
             steps.append((layer, colour, expl))
             if expl:
                 for x, z, l, c in expl[0].with_functor("block"):
                     found.append(Block("d22", x, z, l, c))
-    return sorted(found, key=lambda b: (b.y, b.x, b.z, b.c)), steps
+    return sorted(set(found), key=lambda b: (b.y, b.x, b.z, b.c)), steps

@@ -1,0 +1,79 @@
+"""form's rewrites: facts <-> JSON, facts -> queries, assembly -> LDraw.
+
+JSON form (``form --to json``)::
+
+    {"bins": [{"x": 0, "z": 0, "y": 0, "c": "r"}, ...],
+     "blocks": [{"kind": "d42", "x": -5, "z": -5, "y": 2, "c": "r"}, ...]}
+
+either key may be missing; x, z in bins, y the bin row (bins) or block layer
+(blocks), c a qualitative colour.  ``from_json`` validates as strictly as the
+fact parser.
+"""
+
+import json
+
+from ..errors import RepresentationError
+from ..representation import Bin, Block
+from .queries import format_queries, step3_queries, step4_queries
+
+
+def to_json(records):
+    """Bin and Block records -> JSON text."""
+    bins = [{"x": r.x, "z": r.z, "y": r.y, "c": r.c} for r in records if isinstance(r, Bin)]
+    blocks = [{"kind": r.kind, "x": r.x, "z": r.z, "y": r.y, "c": r.c} for r in records if isinstance(r, Block)]
+    doc = {}
+    if bins:
+        doc["bins"] = bins
+    if blocks or not bins:
+        doc["blocks"] = blocks
+    return json.dumps(doc, indent=1) + "\n"
+
+
+def from_json(text):
+    """JSON text (as to_json writes it) -> Bin and Block records."""
+    try:
+        doc = json.loads(text)
+    except ValueError as exc:
+        raise RepresentationError(f"not JSON: {exc}: give what form --to json writes") from None
+    if not isinstance(doc, dict) or not set(doc) <= {"bins", "blocks"}:
+        raise RepresentationError('JSON must be an object with "bins" and/or "blocks" lists')
+    out = []
+    for key, fields in (("bins", ("x", "z", "y", "c")), ("blocks", ("kind", "x", "z", "y", "c"))):
+        items = doc.get(key, [])
+        if not isinstance(items, list):
+            raise RepresentationError(f'"{key}" must be a list')
+        for it in items:
+            if not isinstance(it, dict) or set(it) != set(fields):
+                raise RepresentationError(f'{key} entry {it!r}: give exactly the fields {", ".join(fields)}')
+            for f in ("x", "z", "y"):
+                if type(it[f]) is not int:
+                    raise RepresentationError(f'{key} entry {it!r}: {f} must be an integer')
+            if not isinstance(it["c"], str) or ("kind" in it and not isinstance(it["kind"], str)):
+                raise RepresentationError(f'{key} entry {it!r}: c and kind are strings')
+            out.append(Bin(it["x"], it["z"], it["y"], it["c"]) if key == "bins"
+                       else Block(it["kind"], it["x"], it["z"], it["y"], it["c"]))
+    return out
+
+
+def to_queries(records):
+    """Bins -> step III queries; d22 blocks (a block representation) -> the step IV query."""
+    bins = [r for r in records if isinstance(r, Bin)]
+    blocks = [r for r in records if isinstance(r, Block)]
+    if bins and blocks:
+        raise RepresentationError("give bins or blocks, not both: queries are for one step")
+    if bins:
+        return format_queries(step3_queries(bins))
+    big = [b for b in blocks if b.kind != "d22"]
+    if big:
+        raise RepresentationError(
+            f"{big[0].fact()}: already an assembly representation; step IV queries are made "
+            "from the block representation (d22 facts)")
+    return format_queries(step4_queries(blocks))
+
+
+def to_ldr_checked(records, name="duplog.ldr"):
+    """Blocks -> LDraw text; bins are refused."""
+    from ..ldraw import to_ldr
+    if any(isinstance(r, Bin) for r in records):
+        raise RepresentationError("LDraw takes blocks: give a block or assembly representation, not bins")
+    return to_ldr(records, name=name)
