@@ -389,7 +389,7 @@ class Simulator:
     def _pixel_rect(self, corners_w, eye_cam, intr, margin=3):
         """Pixel rectangle (v0, v1, u0, u1) that holds the box seen from ``eye_cam`` (camera mm)."""
         q = self.pose.to_camera(corners_w) - eye_cam
-        if corners_w is None or np.any(q[:, 2] < 1.0):
+        if np.any(q[:, 2] < 1.0):                 # part of the box behind the camera: cast all
             return 0, HEIGHT, 0, WIDTH
         u = intr.fx * q[:, 0] / q[:, 2] + intr.cx
         v = -intr.fy * q[:, 1] / q[:, 2] + intr.cy
