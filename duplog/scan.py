@@ -389,14 +389,14 @@ def replay_into_register(reg, directory, capture="f1", octree="o1", frames=FRAME
 # --- outputs ------------------------------------------------------------------
 
 def write_outputs(result, ldr=None, json_path=None, ply=None):
-    """Write the assembly as LDraw and JSON, and the combined cloud p1 as PLY, on request."""
+    """Write the assembly as LDraw and JSON (form's formats), and the combined cloud p1 as PLY."""
     written = []
     if ldr:
-        from .formats import to_ldraw
-        _write_text(ldr, to_ldraw(result.assembly))
+        from .ldraw import to_ldr
+        _write_text(ldr, to_ldr(result.assembly, name=os.path.basename(ldr)))
         written.append(ldr)
     if json_path:
-        from .formats import to_json
+        from .logic.formats import to_json
         _write_text(json_path, to_json(result.assembly))
         written.append(json_path)
     if ply:
