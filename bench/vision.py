@@ -65,7 +65,8 @@ def main():
     rng = np.random.default_rng(0)
     xyz = (np.tile(xyz0, (reps, 1))[:n] + rng.normal(0, 0.5, (n, 3))).astype(np.float32)
     rgb = np.tile(rgb0, (reps, 1))[:n]
-    o = OctreeSettings()
+    # t_minpoints scaled with the copies, so that the bins are the scan's own.
+    o = OctreeSettings(t_minpoints=60 * reps)
     bins = segment(xyz, rgb, o)
     t_ours = median_ms(lambda: segment_arrays(xyz, rgb, o), repeat)
     t_bins = median_ms(lambda: segment(xyz, rgb, o), repeat)
@@ -100,11 +101,12 @@ def main():
         (f"generated {k} blocks", format_facts(generate(k, seed=s)), s)
         for k, s in ((5, 1), (7, 2), (9, 3))][: 1 if quick else 3]
     tot = np.zeros(4)
+    o1 = OctreeSettings()
     for name, text, seed in cases:
         blocks, opt, views = simulated_views(text, "hard", seed)
         cap = opt.true_capture_settings()
-        p0, r0, _ = bin_scores(segment(*combine(views, cap, refine=False), o), blocks)
-        p1, r1, _ = bin_scores(segment(*combine(views, cap, refine=True), o), blocks)
+        p0, r0, _ = bin_scores(segment(*combine(views, cap, refine=False), o1), blocks)
+        p1, r1, _ = bin_scores(segment(*combine(views, cap, refine=True), o1), blocks)
         tot += [p0, r0, p1, r1]
         print(f"   {name:22s}   {p0:6.3f} {r0:6.3f}      {p1:6.3f} {r1:6.3f}")
     m = tot / len(cases)

@@ -8,8 +8,8 @@ default centred on the origin: ``d22(-1,-1,0,c)``) is enough:
    then least squares on its inliers): its normal gives the tilt theta (and
    the roll, which the thesis's R cannot express: reported, not corrected);
 2. levelled by theta, the grid surface is the table or, where a plate lies on
-   the table, the plate's top: the most common height between the table and
-   3 mm above it, among the points around the brick;
+   the table, the plate's top: the median height of the surface in a ring
+   around the brick;
 3. the brick stands out above the surface: the x-extent of its top face
    (symmetric, whatever the perspective) gives its centre's x, the median
    depth of its front face its front's z, and so its centre's z;
@@ -134,16 +134,16 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
     hp = hp[near]
     centre = np.median(hp[:, [0, 2]], axis=0)
 
-    # The grid surface: the most common height from the table to 3 mm above
-    # it, around the brick (a plate on the table, or the table itself).
-    around = (np.hypot(q[:, 0] - centre[0], q[:, 2] - centre[1]) < 3 * BRICK_SIDE) \
-        & (h > -1.0) & (h < 3.0)
-    hist, edges = np.histogram(h[around], bins=40, range=(-1.0, 3.0))
-    k = int(np.argmax(hist))
-    lo, hi = edges[max(k - 2, 0)], edges[min(k + 3, 40)]
-    sel = around & (h >= lo) & (h < hi)
-    surface = float(np.median(h[sel])) if sel.any() else 0.0
-    plate = max(surface, 0.0) if surface > 0.5 else 0.0
+    # The grid surface: the median height of the surface around the brick
+    # (a plate on the table, or the table itself), clear of the brick.
+    r_xz = np.hypot(q[:, 0] - centre[0], q[:, 2] - centre[1])
+    around = (r_xz > 0.9 * BRICK_SIDE) & (r_xz < 2.5 * BRICK_SIDE)
+    surface = 0.0
+    for half in (6.0, 4.0):
+        sel = around & (np.abs(h - surface) < half)
+        if sel.sum() > 100:
+            surface = float(np.median(h[sel]))
+    plate = surface if surface > 0.5 else 0.0
     top_h = surface + BRICK_HEIGHT
 
     hb = h[high][near]

@@ -347,14 +347,35 @@ def refine_view(q, capture, studs=False):
     return fix
 
 
+# A lattice shift beyond this share of a bin may be the wrap of a larger one.
+WRAP_ZONE = 0.3
+
+
 def _stud_cells(tops, view, min_points=3):
-    """Set of model bins (x, z) holding at least min_points stud-top points of a view."""
+    """Model bins (x, z) -> highest block layer whose stud tops a view sees there."""
     if len(tops) == 0:
-        return set()
+        return {}
     m = tops @ yaw_rotation(VIEW_ANGLES[view]).T
+    layer = np.rint((m[:, 1] - STUD_TOP) / BLOCK_HEIGHT).astype(np.int64)
     cells = np.stack([np.floor(m[:, 0] / DX), np.floor(m[:, 2] / DZ)], axis=1).astype(np.int64)
-    uniq, cnt = np.unique(cells, axis=0, return_counts=True)
-    return {tuple(c) for c in uniq[cnt >= min_points].tolist()}
+    out = {}
+    uniq, inv, cnt = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    top = np.full(len(uniq), -1, np.int64)
+    np.maximum.at(top, inv.reshape(-1), layer)
+    for c, n, t in zip(uniq.tolist(), cnt.tolist(), top.tolist()):
+        if n >= min_points:
+            out[tuple(c)] = t
+    return out
+
+
+def _agreement(cells, others, k):
+    """Bins where a view's stud layers, moved by k bins, match the others' minus where they differ."""
+    score = 0
+    for (x, z), t in cells.items():
+        o = others.get((x + k[0], z + k[1]))
+        if o is not None:
+            score += 1 if o == t else -1
+    return score
 
 
 def refine_views(levelled, capture):
@@ -362,9 +383,12 @@ def refine_views(levelled, capture):
 
     levelled: view -> (q, rgb).  The lattice gives a view's shift only within
     half a bin; a view moved farther snaps to the neighbouring bin.  So each
-    view's stud-top bins are compared with the other views' at whole-bin
-    offsets (-1, 0, 1 along x and z), and a view moves by whole bins when
-    that matches the others clearly better (by at least two bins and a fifth).
+    view's map of stud layers (for each bin (x, z), the highest layer whose
+    stud tops it sees) is compared with the other views' at whole-bin
+    offset along an axis where the lattice's shift is near the wrap (more
+    than WRAP_ZONE of a bin, one bin the other way): bins with the same
+    layer count for an offset, bins with another layer against it.  A view
+    moves by whole bins when an offset beats staying by at least two.
     """
     fixes, cells = {}, {}
     for v, (q, _) in levelled.items():
@@ -373,18 +397,26 @@ def refine_views(levelled, capture):
     if len(levelled) < 2:
         return fixes
     for v in levelled:
-        others = set().union(*(cells[u] for u in levelled if u != v))
+        others = {}
+        for u in levelled:
+            if u != v:
+                for c, t in cells[u].items():
+                    others[c] = max(t, others.get(c, -1))
         if not cells[v] or not others:
             continue
-        score = {}
-        for kx in (-1, 0, 1):
-            for kz in (-1, 0, 1):
-                score[kx, kz] = len({(x + kx, z + kz) for x, z in cells[v]} & others)
+        # Only towards the wrap: a view the lattice puts at +6 mm may really
+        # be at -9.85 mm; one it puts at +1 mm is not 15 mm off.
+        f = fixes[v]
+        s_model = yaw_rotation(VIEW_ANGLES[v]) @ np.array([f.sx, 0.0, f.sz])
+        ks = [(0,) if abs(m) < WRAP_ZONE * d else (0, -int(np.sign(m)))
+              for m, d in ((s_model[0], DX), (s_model[2], DZ))]
+        score = {(kx, kz): _agreement(cells[v], others, (kx, kz))
+                 for kx in ks[0] for kz in ks[1]}
         best = max(score, key=lambda k: (score[k], k == (0, 0)))
-        if best != (0, 0) and score[best] >= max(score[0, 0] * 1.2, score[0, 0] + 2):
+        if best != (0, 0) and score[best] >= score[0, 0] + 2:
             c = yaw_rotation(VIEW_ANGLES[v])
             d = c.T @ np.array([best[0] * DX, 0.0, best[1] * DZ])
             f = fixes[v]
             fixes[v] = Correction(f.turn, f.sx + float(d[0]), f.sz + float(d[2]))
-            cells[v] = {(x + best[0], z + best[1]) for x, z in cells[v]}
+            cells[v] = {(x + best[0], z + best[1]): t for (x, z), t in cells[v].items()}
     return fixes
