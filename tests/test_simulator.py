@@ -77,7 +77,7 @@ def test_depth_noise_is_correlated_over_the_matching_window():
         a, b = e[:, :-1].ravel(), e[:, 1:].ravel()
         ok = np.isfinite(a) & np.isfinite(b)
         return np.corrcoef(a[ok], b[ok])[0, 1]
-    assert neighbour_correlation(PLACED) > 0.5                  # noise_patch = 2 by default
+    assert neighbour_correlation(PLACED) > 0.5                  # noise_patch = 1 by default
     assert abs(neighbour_correlation(PLACED.with_changes(noise_patch=0))) < 0.15
 
 

@@ -102,7 +102,7 @@ class SimOptions(Record):
 
     seed: int = _f(0, "", 0, 2 ** 31 - 1, "seed of every random draw")
     noise: float = _f(1.0, "", 0.0, 20.0, "scale of the random depth error (1 = Kinect v1)")
-    noise_patch: int = _f(2, "px", 0, 8, "depth noise correlated over +-this many pixels (0: none)")
+    noise_patch: int = _f(1, "px", 0, 8, "depth noise correlated over +-this many pixels (0: none)")
     edge_jitter: float = _f(0.3, "px", 0.0, 5.0, "lateral noise: sub-pixel jitter of depth rays")
     dropout: float = _f(0.003, "", 0.0, 0.9, "share of depth pixels lost at random")
     grazing: float = _f(82.0, "deg", 30.0, 90.0, "incidence angle beyond which depth is lost")
