@@ -33,6 +33,8 @@ param(p_noise, 0.01).    % a 2x2 block is noise
 kind_param(d22, p_d22).
 kind_param(d24, p_d24).
 kind_param(d42, p_d42).
+kind_probability(K, P) :- kind_param(K, Name), param(Name, P).
+static(kind_probability, 2).   % evaluated once when probfilter loads the KB
 
 % --- candidate blocks (constraints v and vi: CR2, CR3) ---------------------------
 % fits(K, X, Z, L, C): the 2x2 blocks of R of colour C tile a block of kind K
@@ -45,7 +47,7 @@ part(K, X, Z, L, C, PX, PZ) :- fits(K, X, Z, L, C), tile(K, DX, DZ), PX is X + D
 
 % --- probabilistic facts ---------------------------------------------------------
 % block(K, X, Z, L, C): the assembly has a block of kind K there.
-P :: block(K, X, Z, L, C) :- fits(K, X, Z, L, C), kind_param(K, Name), param(Name, P).
+P :: block(K, X, Z, L, C) :- fits(K, X, Z, L, C), kind_probability(K, P).
 % noise(X, Z, L, C): the 2x2 block of R there is no block at all.
 P :: noise(X, Z, L, C) :- cube(X, Z, L, C), param(p_noise, P).
 

@@ -40,9 +40,6 @@ param(p_fp, 0.02).       % a bin is noise (false positive)
 bins_per_block(8).       % CR2: a 2x2 block fills 2 x 2 x 2 bins
 
 % --- candidate blocks ----------------------------------------------------------
-% CR1: the window lies inside grid G.
-inside(X, Z) :- grid_bound(B), X >= -B, Z >= -B, X + 2 =< B, Z + 2 =< B.
-
 % A window holding N bins is worth considering only if, as a block, it is more
 % probable than its N bins as noise (table 5.1: N >= 3 here).  This prunes
 % nothing the optimum could use: replacing such a block by noise on its bins is
@@ -53,6 +50,25 @@ worth(N) :-
     param(p_block, PB), param(p_fn, PF), param(p_fp, PN), bins_per_block(M),
     between(1, M, N), PB * PF ** (M - N) > PN ** N.
 
+% The probability of a block holding N of its bins (P_block * P_fn^(8-N)), and
+% of the N bins of a column being noise (P_fp^N).
+block_probability(N, P) :-
+    bins_per_block(M), between(1, M, N), param(p_block, PB), param(p_fn, PF),
+    P is PB * PF ** (M - N).
+noise_probability(N, P) :- bins_per_column(M), between(1, M, N), param(p_fp, PN), P is PN ** N.
+bins_per_column(2).
+
+% CR1: a window with lowest bin (X, Z) lies inside G when Lo =< X, Z =< Hi.
+inside_range(Lo, Hi) :- grid_bound(B), Lo is -B, Hi is B - 2.
+inside(X, Z) :- inside_range(Lo, Hi), X >= Lo, X =< Hi, Z >= Lo, Z =< Hi.
+
+% These do not depend on a query's data: probfilter evaluates them once, when
+% it loads the knowledge base, and keeps their answers as facts.
+static(worth, 1).
+static(block_probability, 2).
+static(noise_probability, 2).
+static(inside_range, 2).
+
 % A candidate block: a window inside G, on no column of an earlier block (CR7
 % against R), worth considering.
 candidate(X, Z, N) :- window(X, Z, N, 0), worth(N), inside(X, Z).
@@ -60,15 +76,12 @@ candidate(X, Z, N) :- window(X, Z, N, 0), worth(N), inside(X, Z).
 % --- probabilistic facts ---------------------------------------------------------
 % block(X, Z, L, C): the window with lowest bin (X, Z) of layer L is a 2x2 block
 % of colour C; each of its 8 - N missing bins is a false negative.
-P :: block(X, Z, L, C) :-
-    group(L, C), candidate(X, Z, N),
-    param(p_block, PB), param(p_fn, PF), bins_per_block(M),
-    P is PB * PF ** (M - N).
+P :: block(X, Z, L, C) :- group(L, C), candidate(X, Z, N), block_probability(N, P).
 
 % noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
 % (A block fills whole columns of its layer, so a column's bins are either all
 % part of one block or all noise.)
-P :: noise(X, Z, L, C) :- group(L, C), column(X, Z, N), param(p_fp, PN), P is PN ** N.
+P :: noise(X, Z, L, C) :- group(L, C), column(X, Z, N), noise_probability(N, P).
 
 % --- the grouping ------------------------------------------------------------------
 % Every bin of D' is explained: part of a block, or noise.  (The rules call
@@ -80,7 +93,7 @@ unexplained :- column(X, Z, _), \+ explained(X, Z).
 
 % CR7: two blocks never share bins.
 overlapping :-
-    group(L, C), block(X1, Z1, L, C), block(X2, Z2, L, C), overlap(X1, Z1, X2, Z2).
+    group(L, C), block(X1, Z1, L, C), overlap(X1, Z1, X2, Z2), block(X2, Z2, L, C).
 
 % The query: mostLikelyGrouping(D', R) of algorithm 1.
 grouping :- \+ unexplained, \+ overlapping.

@@ -94,12 +94,16 @@ class KnowledgeBase:
     read or parsed.
     """
 
-    def __init__(self, path, domain=DEFAULT_DOMAIN):
+    def __init__(self, path, domain=DEFAULT_DOMAIN, memo=True):
         from problog.engine import DefaultEngine
         from problog.program import PrologString
 
         self.path = path
         self.domain = domain
+        # Answers by (goal, data facts, k): a query's explanations depend on
+        # nothing else, so a repeated query (the same cluster in the next scan)
+        # is not grounded again.  Bounded; memo=False turns it off.
+        self._memo = {} if memo else None
         texts = []
         for p in ([domain] if domain else []) + [path]:
             try:
@@ -112,9 +116,43 @@ class KnowledgeBase:
         # say): calls to predicates without clauses fail instead of raising.
         self._engine = DefaultEngine(unknown=DefaultEngine.UNKNOWN_FAIL)
         try:
-            self._db = self._engine.prepare(PrologString("\n".join(texts)))
+            program = PrologString("\n".join(texts))
+            self._db = self._engine.prepare(program)
+            self._db = self._materialize_static(program)
+        except KnowledgeBaseError:
+            raise
         except Exception as exc:  # ProbLog's parse errors are of many types
             raise KnowledgeBaseError(f"knowledge base {path} does not load: {exc}") from None
+
+    def _materialize_static(self, program):
+        """Evaluate the KB's static predicates once and keep them as facts.
+
+        A knowledge base names with ``static(Name, Arity)`` the deterministic
+        predicates that do not depend on a query's data (probabilities computed
+        from the named parameters, say).  They are answered here, once, and
+        their clauses replaced by the answers, so that no query grounds them
+        again.  Their meaning is unchanged.
+        """
+        from problog.logic import Clause, Term
+        from problog.program import SimpleProgram
+
+        static = {(str(f), int(a)) for f, a in self.facts("static", 2)} if self.defines("static", 2) else set()
+        if not static:
+            return self._db
+        answers = {sig: self._engine.query(self._db, Term(sig[0], *([None] * sig[1]))) for sig in static}
+        out = SimpleProgram()
+        for stmt in program:
+            head = stmt.head if isinstance(stmt, Clause) else stmt
+            sig = (str(getattr(head, "functor", "")), len(getattr(head, "args", ())))
+            if sig in static:
+                if getattr(head, "probability", None) is not None:
+                    raise KnowledgeBaseError(f"static predicate {sig[0]}/{sig[1]} must be deterministic")
+                continue
+            out.add_statement(stmt)
+        for (f, _), rows in sorted(answers.items()):
+            for args in rows:
+                out.add_fact(Term(f, *args))
+        return self._engine.prepare(out)
 
     def defines(self, functor, arity=0):
         """Whether the knowledge base has clauses for functor/arity."""
@@ -137,16 +175,41 @@ class KnowledgeBase:
         Returns up to k Explanations, most probable first; [] if the goal
         cannot be made true.
         """
+        data = tuple(data)
+        key = (goal, tuple(sorted(data)), k) if self._memo is not None else None
+        if key is not None and key in self._memo:
+            return self._memo[key]
+        out = self._explain(goal, data, k)
+        if key is not None:
+            if len(self._memo) >= 4096:
+                self._memo.clear()
+            self._memo[key] = out
+        return out
+
+    def clear_memo(self):
+        """Forget remembered answers (benchmarks: every query grounded again)."""
+        if self._memo is not None:
+            self._memo.clear()
+
+    def _explain(self, goal, data, k):
+        import gc
+
         from problog.formula import LogicDAG, LogicFormula
         from problog.logic import Term
 
         db = self._db.extend()
         for functor, args in data:
             db.add_fact(_term(functor, args))
+        # Grounding makes many short-lived objects and no cycles worth collecting.
+        enabled = gc.isenabled()
+        gc.disable()
         try:
             lf = self._engine.ground(db, Term(goal), target=LogicFormula(), label="query")
         except Exception as exc:
             raise KnowledgeBaseError(f"{os.path.basename(self.path)} cannot answer {goal}: {exc}") from None
+        finally:
+            if enabled:
+                gc.enable()
         node = dict((str(n), i) for n, i, _ in lf.labeled()).get(goal)
         if node is None:
             return []

@@ -1,0 +1,252 @@
+"""Steps III and IV with the real knowledge bases and ProbLog 2 (duplog.logic).
+
+Bin sets are made from known assemblies (duplog.representation.occupied_bins)
+and their visible surface; the expected results are what the rules and the
+knowledge bases' parameters imply (parameters read from the KB, not copied).
+"""
+
+import math
+import os
+
+import pytest
+
+from duplog.assembly import violations
+from duplog.demo import demo_blocks
+from duplog.logic import assembly_grouping, block_grouping, group_assembly, group_blocks, knowledge_base
+from duplog.logic.engine import KB_DIR
+from duplog.representation import Bin, Block, occupied_bins, parse_blocks
+
+OPEN_DOMAIN = os.path.join(KB_DIR, "domain_open.pl")
+
+
+def kb3():
+    return knowledge_base("block_grouping.pl")
+
+
+def kb4(domain=None):
+    return knowledge_base("assembly_grouping.pl", **({"domain": domain} if domain else {}))
+
+
+def params(kb):
+    return {name: float(value) for name, value in kb.facts("param", 2)}
+
+
+def all_bins(blocks):
+    return sorted(Bin(x, z, y, c) for (x, z, y), c in occupied_bins(blocks).items())
+
+
+def visible_bins(blocks):
+    """Bins with a face open to the outside (sideways or up): the surface a scan can see."""
+    occ = occupied_bins(blocks)
+    out = []
+    for (x, z, y), c in occ.items():
+        if any(n not in occ for n in ((x + 1, z, y), (x - 1, z, y), (x, z + 1, y), (x, z - 1, y), (x, z, y + 1))):
+            out.append(Bin(x, z, y, c))
+    return sorted(out)
+
+
+def d22_tiles(blocks):
+    """The 2x2 blocks a step III should find for an assembly: one per 2x2 tile."""
+    out = []
+    for b in blocks:
+        w, d = b.size
+        out += [Block("d22", b.x + i, b.z + k, b.y, b.c) for i in range(0, w, 2) for k in range(0, d, 2)]
+    return sorted(out)
+
+
+def srt(blocks):
+    return sorted(blocks)
+
+
+CUBE = [(x, z, y) for y in (0, 1) for x in (0, 1) for z in (0, 1)]  # the 8 bins of d22(0,0,0,_)
+
+
+# --- step III: table 5.1 ----------------------------------------------------------
+
+@pytest.mark.parametrize("n", range(1, 9))
+def test_table_5_1_grouping_of_n_bins(n):
+    kb = kb3()
+    p = params(kb)
+    bins = [Bin(x, z, y, "r") for (x, z, y) in CUBE[:n]]
+    blocks, steps = block_grouping.run(kb, bins)
+    as_block = p["p_block"] * p["p_fn"] ** (8 - n)
+    as_noise = p["p_fp"] ** n
+    best = steps[0][2][0]
+    if as_block > as_noise:
+        assert blocks == [Block("d22", 0, 0, 0, "r")]
+        assert math.isclose(best.probability, as_block, rel_tol=1e-9)
+    else:
+        assert blocks == []
+        assert math.isclose(best.probability, as_noise, rel_tol=1e-9)
+    # Table 5.1's boundary: three bins are a block, two are noise.
+    assert (blocks != []) == (n >= 3)
+
+
+def test_explanation_agrees_with_problog_maxsat_route():
+    """The in-process MaxSAT optimum equals ProbLog's own route: its CNF and the bundled maxsatz."""
+    from problog.cnf_formula import CNF
+    from problog.constraint import TrueConstraint
+    from problog.evaluator import SemiringLogProbability
+    from problog.formula import LogicDAG, LogicFormula
+    from problog.logic import Term
+    from problog.maxsat import get_solver
+
+    from duplog.logic import engine as E
+
+    class ExplanationWeights(SemiringLogProbability):
+        """-ln p for a true fact, nothing for a false one (problog_max, not mpe)."""
+
+        def neg_value(self, a, key=None):
+            return self.one()
+
+    kb = kb3()
+    for n in (3, 6, 8):
+        bins = [Bin(x, z, y, "g") for (x, z, y) in CUBE[:n]] + [Bin(4, 4, 0, "g")]
+        facts = block_grouping.query_facts(0, "g", bins, (), block_grouping.worth_counts(kb))
+        mine = kb._explain("grouping", facts, 1)[0]
+        db = kb._db.extend()
+        for f, a in facts:
+            db.add_fact(E._term(f, a))
+        lf = kb._engine.ground(db, Term("grouping"), target=LogicFormula(), label="query")
+        dag = LogicDAG.create_from(lf)
+        qnode = [i for _, i, _ in dag.labeled()][0]
+        cnf = CNF.create_from(dag)
+        cnf.add_constraint(TrueConstraint(qnode))
+        model = get_solver().evaluate(cnf, semiring=ExplanationWeights())
+        theirs = sorted(E._fact_of(dag.get_node(v).name) for v in model
+                        if v > 0 and type(dag.get_node(v)).__name__ == "atom"
+                        and dag.get_node(v).probability is not None)
+        assert tuple(theirs) == mine.facts
+
+
+# --- step III: scenes ---------------------------------------------------------------
+
+def test_clean_demo_bins_give_one_d22_per_tile():
+    blocks = demo_blocks()
+    assert srt(group_blocks(all_bins(blocks))) == d22_tiles(blocks)
+
+
+def test_missing_bins_and_noise_bins():
+    blocks = demo_blocks()
+    bins = all_bins(blocks)
+    # Drop two bins of every tile (false negatives), add isolated bins (false positives).
+    dropped = {sorted(t.bins())[i] for t in d22_tiles(blocks) for i in (0, 3)}
+    noise = [Bin(4, -5, 0, "y"), Bin(-1, 4, 3, "g"), Bin(2, -5, 6, "r"), Bin(2, -4, 6, "r")]
+    got = group_blocks([b for b in bins if (b.x, b.z, b.y) not in dropped] + noise)
+    assert srt(got) == d22_tiles(blocks)
+
+
+def test_hidden_block_is_not_found_and_the_rest_is():
+    # A blue 2x2 inside a ring of four blocks, a red 2x2 lid on it: no face open.
+    ring = parse_blocks("d42(-2,-2,0,r). d24(2,-2,0,b). d42(0,2,0,g). d24(-2,0,0,y)."
+                        " d22(0,0,0,b). d22(0,0,1,r).", kinds=("d22", "d24", "d42"), n=5)
+    assert violations(ring) == []
+    hidden = Block("d22", 0, 0, 0, "b")
+    vis = visible_bins(ring)
+    assert not [b for b in vis if (b.x, b.z, b.y) in {c for c in hidden.bins()}]
+    got = group_blocks(vis)
+    assert hidden not in got
+    assert srt(got) == d22_tiles([b for b in ring if b != hidden])
+
+
+def test_candidate_blocks_stay_inside_the_grid():
+    # Bins in the corner column only: any block explaining them must lie in G (CR1).
+    bins = [Bin(4, 4, y, "b") for y in (0, 1)] + [Bin(3, 4, 0, "b"), Bin(4, 3, 0, "b")]
+    got = group_blocks(bins)
+    assert got == [Block("d22", 3, 3, 0, "b")]
+    assert all(b.in_grid() for b in got)
+
+
+def test_blocks_found_before_in_a_layer_are_respected():
+    # A full red cube, and green bins that a window overlapping the red block would group best.
+    red = Block("d22", 0, 0, 0, "r")
+    greens = [Bin(2, 0, y, "g") for y in (0, 1)] + [Bin(2, 1, y, "g") for y in (0, 1)]
+    got = group_blocks(all_bins([red]) + greens)
+    assert red in got
+    for g in [b for b in got if b.c == "g"]:
+        assert not set(g.footprint()) & set(red.footprint())
+
+
+# --- step IV --------------------------------------------------------------------------
+
+def test_demo_block_representation_gives_the_demo_assembly():
+    blocks = demo_blocks()
+    assert srt(group_assembly(d22_tiles(blocks))) == srt(blocks)
+
+
+def test_two_same_coloured_2x2_side_by_side_under_sr1_become_a_2x4():
+    p = params(kb4())
+    pair = [Block("d22", 0, 0, 0, "y"), Block("d22", 2, 0, 0, "y")]
+    got, expl = assembly_grouping.run(kb4(), pair)
+    assert got == [Block("d42", 0, 0, 0, "y")]
+    assert math.isclose(expl[0].probability, p["p_d42"])
+    along_z = [Block("d22", 0, 0, 0, "g"), Block("d22", 0, 2, 0, "g")]
+    assert group_assembly(along_z) == [Block("d24", 0, 0, 0, "g")]
+
+
+def test_two_same_coloured_2x2_without_sr1_stay_two_2x2():
+    """SR1 lifted: two d22 (P_d22^2) beat one 2x4 (P_d42) by the probabilities."""
+    kb = kb4(OPEN_DOMAIN)
+    p = params(kb)
+    assert p["p_d22"] ** 2 > p["p_d42"]
+    pair = [Block("d22", 0, 0, 0, "y"), Block("d22", 2, 0, 0, "y")]
+    got, expl = assembly_grouping.run(kb, pair)
+    assert srt(got) == srt(pair)
+    assert math.isclose(expl[0].probability, p["p_d22"] ** 2)
+
+
+def test_a_fourth_red_2x4_is_impossible_under_sr1():
+    # Four red pairs in a row of separate layer-0 places: D holds two red 2x4 and one red 2x2.
+    pairs = []
+    for x0, z0 in ((-5, -5), (-5, -1), (-5, 3), (1, -5)):
+        pairs += [Block("d22", x0, z0, 0, "r"), Block("d22", x0 + 2, z0, 0, "r")]
+    got = group_assembly(pairs)
+    assert violations(got) == []
+    assert sum(b.kind in ("d24", "d42") for b in got) == 2
+    assert sum(b.kind == "d22" for b in got) == 1
+    # Everything kept is one of the input places, nothing invented.
+    assert {c for b in got for c in b.footprint()} <= {c for b in pairs for c in b.footprint()}
+
+
+def test_a_floating_block_is_noise():
+    ground = Block("d22", 0, 0, 0, "b")
+    floating = Block("d22", 3, 3, 2, "g")
+    assert group_assembly([ground, floating]) == [ground]
+
+
+def test_a_block_hanging_under_a_supported_block_stays():
+    # CR6: "a supported block directly under or above": the green 2x2 hangs under the red 2x4.
+    tower = [Block("d22", 0, 0, 0, "b"), Block("d22", 0, 0, 1, "y")]
+    bridge = [Block("d22", 0, 0, 2, "r"), Block("d22", 2, 0, 2, "r")]
+    hanging = Block("d22", 2, 0, 1, "g")
+    got = group_assembly(tower + bridge + [hanging])
+    assert hanging in got
+    assert Block("d42", 0, 0, 2, "r") in got
+
+
+def test_blocks_cannot_hold_each_other_up():
+    # Two blocks at layer 1 and 2, stacked, with nothing on the ground: both float.
+    got = group_assembly([Block("d22", 0, 0, 1, "r"), Block("d22", 0, 0, 2, "g")])
+    assert got == []
+
+
+def test_overlapping_input_blocks_keep_one():
+    got = group_assembly([Block("d22", 0, 0, 0, "r"), Block("d22", 1, 0, 0, "g")])
+    assert len(got) == 1
+
+
+# --- round trip: visible bins through III and IV ----------------------------------------
+
+ASSEMBLIES = {
+    "demo": None,
+    "staircase": "d42(-4,-4,0,r). d24(0,-4,0,b). d22(-4,-4,1,y). d42(-2,-4,1,r). d22(-2,-4,2,g).",
+    "towers": "d22(-5,3,0,g). d24(3,-5,0,y). d22(3,-5,1,b). d42(-1,-1,0,r). d22(-1,-1,1,r). d24(1,-1,1,g).",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ASSEMBLIES))
+def test_round_trip_visible_bins_give_the_assembly_back(name):
+    text = ASSEMBLIES[name]
+    blocks = demo_blocks() if text is None else parse_blocks(text, kinds=("d22", "d24", "d42"), n=5)
+    assert violations(blocks) == []
+    assert srt(group_assembly(group_blocks(visible_bins(blocks)))) == srt(blocks)
