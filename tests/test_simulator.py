@@ -164,6 +164,15 @@ def test_missing_pixels_beyond_the_table_and_too_near():
     assert (depth[230:260] != NO_DATA).mean() > 0.95  # the grid surface
 
 
+def test_grazing_incidence_loses_depth():
+    # the far table is seen at 75 to 85 degrees from its normal; the grid surface at about 68
+    lossy = Simulator([], CLEAN).render("f").depth
+    kept = Simulator([], CLEAN.with_changes(grazing=90.0)).render("f").depth
+    far, grid = (slice(140, 180), slice(100, 540)), (slice(240, 280), slice(280, 400))
+    assert (lossy[far] == NO_DATA).mean() > 0.2 + (kept[far] == NO_DATA).mean()
+    assert (lossy[grid] == NO_DATA).mean() == 0 == (kept[grid] == NO_DATA).mean()
+
+
 # --- colour -----------------------------------------------------------------
 
 def test_brick_colours_come_back_through_colour_registration():
