@@ -226,19 +226,25 @@ def estimate_turn(q):
     """The turn about y (degrees) that lines a levelled view's points up with x and z.
 
     q: (n, 3) levelled points (mm).  Searches +-REFINE_MAX_TURN in steps of
-    REFINE_TURN_STEP, then refines by a parabola through the best three.
+    1 degree, then +-1 degree around the best in steps of REFINE_TURN_STEP,
+    then refines by a parabola through the best three.
     Returns 0 for fewer than 200 points above the grid surface.
     """
     p = _above_table(q, 20000)
     if len(p) < 200:
         return 0.0
-    angles = np.arange(-REFINE_MAX_TURN, REFINE_MAX_TURN + 1e-9, REFINE_TURN_STEP)
-    scores = []
-    for a in angles:
+    x, z = p[:, 0].copy(), p[:, 2].copy()
+
+    def score(a):
         t = math.radians(a)
         c, s = math.cos(t), math.sin(t)
-        scores.append(_peakedness(c * p[:, 0] + s * p[:, 2], -s * p[:, 0] + c * p[:, 2]))
-    scores = np.array(scores)
+        return _peakedness(c * x + s * z, -s * x + c * z)
+
+    # Coarse (1 degree: a peak is about 2 degrees wide), then fine around the best.
+    coarse = np.arange(-REFINE_MAX_TURN, REFINE_MAX_TURN + 1e-9, 1.0)
+    a0 = float(coarse[int(np.argmax([score(a) for a in coarse]))])
+    angles = np.arange(a0 - 1.0, a0 + 1.0 + 1e-9, REFINE_TURN_STEP)
+    scores = np.array([score(a) for a in angles])
     k = int(np.argmax(scores))
     best = angles[k]
     if 0 < k < len(angles) - 1:
@@ -262,12 +268,15 @@ def column_counts(p):
     return cnt[inv]
 
 
-def front_faces(p, min_column=8):
-    """The points of p (levelled, push taken off) on vertical faces: (k, 3)."""
-    return p[(p[:, 1] > 3.0) & (column_counts(p) >= min_column)]
+def front_faces(p, min_column=8, counts=None):
+    """The points of p (levelled, push taken off) on vertical faces: (k, 3).
+
+    counts: column_counts(p), if already at hand."""
+    counts = column_counts(p) if counts is None else counts
+    return p[(p[:, 1] > 3.0) & (counts >= min_column)]
 
 
-def stud_tops(p, camera, below=0.4, above=1.5, max_column=4):
+def stud_tops(p, camera, below=0.4, above=1.5, max_column=4, counts=None):
     """The points of p that lie on stud tops, snapped onto the stud-top plane: (k, 3).
 
     p: (n, 3) levelled points with the push taken off (mm); camera: (3,) the
@@ -284,7 +293,8 @@ def stud_tops(p, camera, below=0.4, above=1.5, max_column=4):
     near = (y - top > -below) & (y - top < above) & (layer >= 1)
     if not near.any():
         return p[:0]
-    sel = near & (column_counts(p) <= max_column)
+    counts = column_counts(p) if counts is None else counts
+    sel = near & (counts <= max_column)
     q = p[sel].astype(np.float64)
     c = np.asarray(camera, np.float64)
     t = (top[sel] - c[1]) / (q[:, 1] - c[1])
@@ -339,8 +349,9 @@ def refine_view(q, capture, studs=False):
         yaw = yaw_rotation(turn)
         p = p @ yaw.T.astype(np.float32)
         cam = yaw @ cam
-    tops = stud_tops(p, cam)
-    sx, sz = estimate_shift(tops, front_faces(p))
+    counts = column_counts(p)
+    tops = stud_tops(p, cam, counts=counts)
+    sx, sz = estimate_shift(tops, front_faces(p, counts=counts))
     fix = Correction(turn, sx, sz)
     if studs:
         return fix, tops + np.array([sx, 0.0, sz])
