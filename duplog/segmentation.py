@@ -46,7 +46,7 @@ Y_SCALE = DX / DY
 MAX_LAYERS = 32
 
 # Points per chunk of the bin computation (its temporaries stay in the cache).
-CHUNK = 32768
+CHUNK = 16384
 
 # The stud rule: a bin also needs this share of t_minpoints in its upper half.
 UPPER_SHARE = 0.25
@@ -139,19 +139,26 @@ def cell_index(xyz, octree, y_scale=Y_SCALE):
     w = np.array([we * 2 * le, 1, 2 * le], np.float32)
     n = len(xyz)
     out = np.empty(n, np.intp)
-    # In chunks that stay in the cache: the temporaries are reused, not faulted in.
-    buf = np.empty((min(n, CHUNK), 3), np.float32)
-    flat = np.empty(min(n, CHUNK), np.float32)
-    for s in range(0, n, CHUNK):
-        e = min(s + CHUNK, n)
-        f = buf[:e - s]
-        np.multiply(xyz[s:e], inv, out=f)
-        f += off
+    flat = np.ascontiguousarray(xyz).reshape(-1)
+    # In chunks whose temporaries stay in the cache, on the flat (3n,) array
+    # with the per-axis constants tiled: numpy broadcasts a (3,) operand over
+    # (n, 3) one row at a time, several times slower than flat operands.
+    c = min(n, CHUNK)
+    it, ot, ht = np.tile(inv, c), np.tile(off, c), np.tile(hi, c)
+    buf = np.empty(3 * c, np.float32)
+    cell = np.empty(c, np.float32)
+    for s in range(0, n, c):
+        e = min(s + c, n)
+        m = 3 * (e - s)
+        f = buf[:m]
+        np.multiply(flat[3 * s:3 * e], it[:m], out=f)
+        np.add(f, ot[:m], out=f)
         # Clamped to [0, border]; then truncation is floor (all values >= 0).
-        np.clip(f, np.float32(0), hi, out=f)
+        np.maximum(f, np.float32(0), out=f)
+        np.minimum(f, ht[:m], out=f)
         np.trunc(f, out=f)
-        np.matmul(f, w, out=flat[:e - s])
-        out[s:e] = flat[:e - s]
+        np.matmul(f.reshape(-1, 3), w, out=cell[:e - s])
+        out[s:e] = cell[:e - s]
     return out
 
 
@@ -186,14 +193,12 @@ def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
     half: (k,) intp half-cell per point (cell * 2 + upper).  A cell is kept
     when it is interior, holds >= tmin points and >= tupper of them in its
     upper half.  The key r<<16|g<<8|b orders points lexicographically by
-    (r, g, b): the median's r comes from a 256-bin histogram of r per cell,
+    (r, g, b): the median's r comes from a 256-bin histogram of r per kept cell,
     its g from a histogram of g among the cell's points of that r, its b
     likewise.  Returns (kept cells (m,), counts (m,), median (m, 3) uint8,
     points inside the bounds).
     """
-    r = rgb[:, 0]
-    hist = np.bincount(half * 256 + r, minlength=ncell * 512).reshape(ncell, 2, 256)
-    halves = hist.sum(axis=2)
+    halves = np.bincount(half, minlength=2 * ncell).reshape(ncell, 2)
     counts_all = halves.sum(axis=1)
     inside = int(counts_all[interior].sum())
     kept = np.flatnonzero((counts_all >= tmin) & (halves[:, 1] >= tupper) & interior)
@@ -202,15 +207,20 @@ def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
     median = np.zeros((m, 3), np.uint8)
     if m == 0:
         return kept, counts, median, inside
-    val, rank = _select_rank(hist[kept].sum(axis=1), counts // 2)
+    # Group of each point: 1 + its kept cell's index, 0 for the rest (a
+    # small table gathered per point, so the histograms are small too).
+    lut = np.zeros(2 * ncell, np.intp)
+    lut[2 * kept] = lut[2 * kept + 1] = np.arange(1, m + 1)
+    gid = lut[half]
+    r = np.ascontiguousarray(rgb[:, 0])
+    hist = np.bincount(gid * 256 + r, minlength=(m + 1) * 256).reshape(m + 1, 256)[1:]
+    val, rank = _select_rank(hist, counts // 2)
     median[:, 0] = val
-    # Per half-cell: the chosen red of its cell (-1 for cells not kept).
-    want = np.full(ncell, -1, np.int16)
-    want[kept] = val
-    sel = np.flatnonzero(np.repeat(want, 2)[half] == r)
-    lut = np.full(ncell, -1, np.intp)
-    lut[kept] = np.arange(m)
-    gid = np.repeat(lut, 2)[half[sel]]
+    # The points of a kept cell whose red is the cell's median red.
+    want = np.full(m + 1, -1, np.int16)
+    want[1:] = val
+    sel = np.flatnonzero(want[gid] == r)
+    gid = gid[sel] - 1
     for ch in (1, 2):
         c = rgb[sel, ch]
         h = np.bincount(gid * 256 + c, minlength=m * 256).reshape(m, 256)
