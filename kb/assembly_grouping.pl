@@ -22,8 +22,16 @@
 %
 % The data of a query (added by probfilter, never written here; bins, layers):
 %   cube(X, Z, L, C).            a 2x2 block of R: lowest bin (X, Z), layer L, colour C
+%   fits(K, X, Z, L, C).         the 2x2 blocks of R of colour C tile a block of kind K
+%                                with lowest bin (X, Z) in layer L (constraints v, vi:
+%                                CR2, CR3; the tiles are the tile/3 facts of the domain)
+%   part(K, X, Z, L, C, PX, PZ). that block is made of the 2x2 block at (PX, PZ, L)
 %   rests_on(X, Z, L, X2, Z2).   cube (X2, Z2, L-1) lies under part of cube (X, Z, L)
 %   clash(X1, Z1, X2, Z2, L).    two cubes of layer L overlap (hand-written input only)
+% The geometry facts are arithmetic on coordinates and the domain's tile/3
+% facts, done in Python (duplog/logic/assembly_grouping.py): ProbLog's grounder
+% spends about 0.1 ms per call, and the same joins as rules made this query
+% twice as slow.  Which candidates become blocks is decided here alone.
 
 % --- parameters (thesis 5.3) -------------------------------------------------
 param(p_d22, 0.60).      % a 2x2 block is a Duplo 2x2
@@ -35,15 +43,6 @@ kind_param(d24, p_d24).
 kind_param(d42, p_d42).
 kind_probability(K, P) :- kind_param(K, Name), param(Name, P).
 static(kind_probability, 2).   % evaluated once when probfilter loads the KB
-
-% --- candidate blocks (constraints v and vi: CR2, CR3) ---------------------------
-% fits(K, X, Z, L, C): the 2x2 blocks of R of colour C tile a block of kind K
-% with lowest bin (X, Z) in layer L.
-gap(K, X, Z, L, C) :- tile(K, DX, DZ), X2 is X + DX, Z2 is Z + DZ, \+ cube(X2, Z2, L, C).
-fits(K, X, Z, L, C) :- cube(X, Z, L, C), kind(K, _, _, _), \+ gap(K, X, Z, L, C).
-
-% part(K, X, Z, L, C, PX, PZ): that block is made of the 2x2 block at (PX, PZ, L).
-part(K, X, Z, L, C, PX, PZ) :- fits(K, X, Z, L, C), tile(K, DX, DZ), PX is X + DX, PZ is Z + DZ.
 
 % --- probabilistic facts ---------------------------------------------------------
 % block(K, X, Z, L, C): the assembly has a block of kind K there.

@@ -14,10 +14,22 @@ KB_NAME = "assembly_grouping.pl"
 GOAL = "assembly"
 
 
-def query_facts(blocks):
+def tiles_of(kb):
+    """{kind: [(dx, dz)]}: how the domain tiles each block kind with 2x2 blocks (tile/3 facts)."""
+    cached = getattr(kb, "_tiles", None)
+    if cached is None:
+        cached = {}
+        for kind, dx, dz in kb.facts("tile", 3):
+            cached.setdefault(kind, []).append((dx, dz))
+        kb._tiles = cached
+    return cached
+
+
+def query_facts(blocks, tiles=None):
     """The data facts of the assembly query (see the head of kb/assembly_grouping.pl).
 
-    ``blocks``: d22 Blocks (x, z lowest bin, y layer).  Returns [(functor, args)].
+    ``blocks``: d22 Blocks (x, z lowest bin, y layer); ``tiles``: {kind:
+    [(dx, dz)]}, the domain's tile/3 facts.  Returns [(functor, args)].
     """
     cubes = sorted(set(blocks), key=lambda b: (b.y, b.x, b.z, b.c))
     for b in cubes:
@@ -25,6 +37,13 @@ def query_facts(blocks):
             raise RepresentationError(
                 f"{b.fact()}: step IV groups 2x2 blocks: give the block representation (d22 facts)")
     facts = [("cube", (b.x, b.z, b.y, b.c)) for b in cubes]
+    have = {(b.x, b.z, b.y, b.c) for b in cubes}
+    for b in cubes:
+        for kind, offsets in sorted((tiles or {}).items()):
+            parts = [(b.x + dx, b.z + dz) for dx, dz in sorted(offsets)]
+            if all((px, pz, b.y, b.c) in have for px, pz in parts):
+                facts.append(("fits", (kind, b.x, b.z, b.y, b.c)))
+                facts += [("part", (kind, b.x, b.z, b.y, b.c, px, pz)) for px, pz in parts]
     by_layer = {}
     for b in cubes:
         by_layer.setdefault(b.y, []).append(b)
@@ -44,7 +63,7 @@ def run(kb, blocks, k=1):
     """Step IV with knowledge base ``kb``: (assembly, [Explanation]) with up to k explanations."""
     if not blocks:
         return [], []
-    expl = kb.explain(GOAL, query_facts(blocks), k=k)
+    expl = kb.explain(GOAL, query_facts(blocks, tiles_of(kb)), k=k)
     assembly = []
     if expl:
         assembly = [Block(kind, x, z, y, c) for kind, x, z, y, c in expl[0].with_functor("block")]
