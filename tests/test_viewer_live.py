@@ -250,10 +250,11 @@ def test_vis_r_starts_detached_windows_and_vis_s_stops_them(register, run_tool, 
         register.string("s2").write("d22(0,0,0,r).")          # the viewer keeps running
         time.sleep(0.3)
         assert alive(pids[1])
-        for name in ("v1", "v4"):
-            assert run_tool("vis", "-s", name).returncode == 0
+        assert run_tool("vis", "-s", "v1").returncode == 0
+        os.kill(pids[1], signal.SIGTERM)          # a killed viewer clears its flag too
         wait_for(lambda: not any(alive(p) for p in pids), 30, "the viewers to exit")
         assert not register.settings("v1").read().running
+        assert not register.settings("v4").read().running
     finally:
         for p in pids:
             if alive(p):

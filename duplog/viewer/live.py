@@ -197,12 +197,18 @@ class Viewer:
                 return
 
     def run_window(self, interval_ms=20):
-        """Open the window and poll from a repeating VTK timer until closed or stopped."""
+        """Open the window and poll from a repeating VTK timer until closed or stopped.
+
+        SIGTERM only sets a flag here (an exception raised inside a VTK
+        callback would be swallowed); the next tick ends the event loop.
+        """
         p = self.scene.plotter
-        stopped = []
+        stopped, term = [], []
 
         def tick(*_):
             try:
+                if term:
+                    raise StopViewer()
                 if self.poll():
                     p.render()
             except StopViewer:
@@ -212,15 +218,16 @@ class Viewer:
                 stopped.append(exc)
                 p.iren.interactor.TerminateApp()
 
-        with _sigterm_stops():
-            try:
-                p.show(title=f"dvis {self.name}: {self.record.structure}", auto_close=False,
-                       interactive_update=True)
-                p.iren.add_observer("TimerEvent", tick)
-                p.iren.create_timer(interval_ms)
+        old = signal.signal(signal.SIGTERM, lambda *_: term.append(True))
+        try:
+            p.show(title=f"dvis {self.name}: {self.record.structure}", auto_close=False,
+                   interactive_update=True)
+            p.iren.add_observer("TimerEvent", tick)
+            p.iren.create_timer(interval_ms)
+            if not term:
                 p.iren.start()
-            except StopViewer:
-                pass
+        finally:
+            signal.signal(signal.SIGTERM, old)
         for s in stopped:
             if isinstance(s, Exception):
                 raise s

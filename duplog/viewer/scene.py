@@ -22,6 +22,7 @@ in a pyvista Plotter and keeps the content actor for in-place updates.
 
 import math
 import os
+import time
 
 import numpy as np
 
@@ -48,6 +49,9 @@ CUBE_GRID_LAYERS = 6
 # The default view of the model frame: elevation (degrees) and distance (mm).
 VIEW_ELEVATION = 32.0
 VIEW_DISTANCE = 380.0
+
+# Attempts to open a window before giving up on the X server.
+WINDOW_RETRIES = 4
 
 # Points drawn at most; beyond, an even subset (software OpenGL draws about
 # 2 million points a second on one core).  0 = all.
@@ -225,8 +229,23 @@ class Scene:
         self.frame = frame
         self.max_points = max_points
         self.bin_size = tuple(bin_size)
-        self.plotter = pv.Plotter(off_screen=offscreen,
-                                  window_size=(self.settings.width, self.settings.height))
+        size = (self.settings.width, self.settings.height)
+        self.plotter = pv.Plotter(off_screen=offscreen, window_size=size)
+        attempts = 1
+        while not offscreen and self.plotter.ren_win.GetClassName() != "vtkXOpenGLRenderWindow":
+            # VTK could not reach the X server and fell back to an invisible
+            # window; a busy server may answer the next time.
+            self.plotter.close()
+            if attempts < WINDOW_RETRIES:
+                attempts += 1
+                time.sleep(0.5)
+                self.plotter = pv.Plotter(off_screen=offscreen, window_size=size)
+                continue
+            from ..errors import ViewerError
+            raise ViewerError(
+                f"cannot open a window on display {os.environ.get('DISPLAY', '')!r}: no X server "
+                f"answers there; start one (Xvfb :99 & export DISPLAY=:99) or render off-screen "
+                f"with --screenshot FILE.png")
         self.plotter.ren_win.SetMultiSamples(0)     # software OpenGL: MSAA costs more than it shows
         self.kind = None            # "cloud", "bins", "blocks" or None
         self.mesh = None
