@@ -272,3 +272,33 @@ def test_vis_r_reports_why_a_viewer_cannot_start(register, run_tool, xvfb):
     assert not register.settings("v1").read().running
     r = run_tool("vis", "-r", "v1", env={"DISPLAY": ""})
     assert r.returncode == 2 and "DISPLAY" in r.stderr
+
+
+def test_live_beside_fnect_r(register, viewer_mod):
+    """A viewer of the percept f redraws every frame fnect -r writes (simulated Kinect)."""
+    from conftest import tool_path
+    live, _ = viewer_mod
+    register.create("f", "pointcloud")
+    register.create("f1", "capture")              # source sim:demo, target f
+    register.create("vf", "visualization")
+    register.settings("vf").update(structure="f", width=320, height=240)
+    v = live.Viewer(register, "vf")
+    fnect = subprocess.Popen([tool_path("fnect"), "-r", "f1", "--count", "4"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        frames = []
+        deadline = time.monotonic() + 90
+        while len(frames) < 3 and time.monotonic() < deadline:
+            if v.poll():
+                frames.append(v.scene.image())
+            else:
+                time.sleep(0.01)
+        assert len(frames) >= 3, fnect.stderr.read() if fnect.poll() is not None else "too slow"
+        assert v.scene.frame == "camera" and v.scene.shown_points > 10000
+        assert not np.array_equal(frames[0], frames[-1])      # new depth noise each frame
+        assert fnect.wait(timeout=90) == 0
+    finally:
+        if fnect.poll() is None:
+            fnect.kill()
+            fnect.wait()
+        v.close()
