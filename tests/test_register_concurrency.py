@@ -22,9 +22,25 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 WORKERS = os.path.join(HERE, "test_register_workers.py")
 
 
+_spawned = []
+
+
 def spawn(*args):
-    return subprocess.Popen([sys.executable, WORKERS, *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen([sys.executable, WORKERS, *map(str, args)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    _spawned.append(p)
+    return p
+
+
+@pytest.fixture(autouse=True)
+def _no_leftover_workers():
+    """A failed test must not leave its (hanging) workers behind."""
+    yield
+    while _spawned:
+        p = _spawned.pop()
+        if p.poll() is None:
+            p.kill()
+            p.wait()
 
 
 def result(proc, timeout=120):
@@ -146,3 +162,20 @@ def test_torn_settings_are_mended_by_a_whole_write(register, run_tool, tmp_path)
     h.s.lock.release()
     assert run_tool("oct", "o1", "--reset").returncode == 0
     assert h.read() == OctreeSettings() and h.read_annex() == ""
+
+
+def test_wait_returns_complete_writes_only(register):
+    register.create("s1", "string")
+    h = register.string("s1")
+    v0 = h.version
+    w = spawn("die_mid_write", register.name, "s1")
+    ready(w)
+    # The write is in progress: a waiter does not come back with its odd version ...
+    assert h.version % 2 == 1 and h.wait(v0, timeout=0.05) == v0
+    os.kill(w.pid, signal.SIGKILL)
+    w.wait()
+    # ... until the writer is known dead: then the torn version, which read() reports.
+    v = h.wait(v0, timeout=5)
+    assert v % 2 == 1
+    with pytest.raises(TornWriteError):
+        h.read()

@@ -82,7 +82,7 @@ def die_mid_write(reg, name):
     def fill(mm, cap):
         mm[:4] = b"HALF"
         print(json.dumps({"ready": True}), flush=True)
-        time.sleep(600)
+        time.sleep(120)
 
     with h.s.locked():
         h.s.write(4096, fill, 4096)
@@ -94,7 +94,7 @@ def hold_shared(reg, name):
     h = Register.attach(reg).open(name)
     h.s.lock.acquire(False)
     print(json.dumps({"ready": True}), flush=True)
-    time.sleep(600)
+    time.sleep(120)
 
 
 def write_within(reg, name, text, seconds):

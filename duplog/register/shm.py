@@ -237,22 +237,28 @@ class Structure:
 
         Polls the header word with sleeps growing from 0.1 to 1 ms (a change
         is seen within about a millisecond; an idle waiter costs about a
-        thousand cheap wake-ups a second).  ``timeout`` (s) returns the
-        unchanged version when it runs out.
+        thousand cheap wake-ups a second).  A write in progress is waited
+        out, so the version returned is that of a complete write (or the odd
+        version of a torn one, which read() then reports).  ``timeout`` (s)
+        returns the unchanged version when it runs out.
         """
         words = self.header.words
-        v = words[W_VERSION]
-        if v != version:
-            return v
         deadline = None if timeout is None else time.monotonic() + timeout
         pause = 0.0001
         while True:
-            time.sleep(pause)
             v = words[W_VERSION]
             if v != version:
+                if v & 1:
+                    try:
+                        v = self._wait_even(v, deadline)
+                    except TornWriteError:
+                        return words[W_VERSION]
+                    if v is None:  # timed out while a live writer is at work
+                        return version
                 return v
             if deadline is not None and time.monotonic() >= deadline:
                 return v
+            time.sleep(pause)
             pause = min(pause * 1.5, 0.001)
 
     # -- data --------------------------------------------------------------------
@@ -325,9 +331,14 @@ class Structure:
                 f"(tools/datalab --remove {self.name}; tools/datalab --add {self.type} {self.name})")
         return copy(mm, words[W_COUNT], words[W_COUNT2], words[W_CAPACITY])
 
-    def _wait_even(self, v):
-        """A write is in progress (version ``v`` odd): wait for it, or report it torn."""
+    def _wait_even(self, v, deadline=None):
+        """A write is in progress (version ``v`` odd): wait for it, or report it torn.
+
+        Returns the even version, or None when ``deadline`` (monotonic) passes first.
+        """
         words = self.header.words
+        if self.lock.held == "ex":  # we hold the writer lock: nobody else is writing
+            raise self._torn()
         last_check = time.monotonic()
         pause = 0.00005
         while True:
@@ -337,6 +348,8 @@ class Structure:
             if not v & 1:
                 return v
             now = time.monotonic()
+            if deadline is not None and now >= deadline:
+                return None
             if now - last_check >= _ALIVE_CHECK:
                 last_check = now
                 if self.lock.try_acquire(False):
