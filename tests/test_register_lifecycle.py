@@ -178,11 +178,11 @@ def test_setup_script_creates_and_resets_defaults(run_tool):
 def test_datalab_c_exports_the_register_and_passes_the_status(run_tool, tmp_path):
     name = unique_register_name("c")
     script = tmp_path / "script.sh"
-    script.write_text('#!/bin/sh\necho "in $DUPLOG_REGISTER"\nexit 7\n')
+    script.write_text('#!/bin/sh\necho "in $DUPLOG_REGISTER: $*"\nexit 7\n')
     script.chmod(0o700)
     try:
-        out = run_tool("datalab", "--register", name, "-c", script)
-        assert out.returncode == 7 and out.stdout.strip() == f"in {name}"
+        out = run_tool("datalab", "--register", name, "-c", script, "x", "--list")
+        assert out.returncode == 7 and out.stdout.strip() == f"in {name}: x --list"
         assert Register.attach(name).name == name  # started, and left running
     finally:
         stop_register(name)
