@@ -203,3 +203,38 @@ def test_sweep_removes_dead_registers_only(run_tool, register):
         assert len(shm_entries(register.paths)) == 2 and register.string("s1").read() == ""
     finally:
         stop_register(name)
+
+
+ATTACK = r"""
+import errno, os, socket, sys
+sock_path, shm_path, lock_path = sys.argv[1:4]
+out = []
+s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+try:
+    s.connect(sock_path)
+    out.append("socket:open")
+except OSError as e:
+    out.append("socket:" + errno.errorcode[e.errno])
+for what, p in (("shm", shm_path), ("lock", lock_path)):
+    try:
+        os.close(os.open(p, os.O_RDONLY))
+        out.append(what + ":open")
+    except OSError as e:
+        out.append(what + ":" + errno.errorcode[e.errno])
+print(" ".join(out))
+"""
+
+
+@pytest.mark.skipif(os.getuid() != 0, reason="needs root to act as another user")
+def test_another_user_cannot_attach(register):
+    """As user nobody: the socket, the segments and the lock files are all out of reach."""
+    import subprocess
+    register.create("s1", "string")
+    register.string("s1").write("secret")
+    paths = register.paths
+    out = subprocess.run(["/usr/bin/python3", "-c", ATTACK, paths.socket,
+                          os.path.join("/dev/shm", paths.root_segment("s1").lstrip("/")),
+                          paths.lock_file("s1")],
+                         user=65534, group=65534, capture_output=True, text=True, cwd="/")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["socket:EACCES", "shm:EACCES", "lock:EACCES"]
