@@ -9,13 +9,14 @@ and ``floor(y / (dy * Y_SCALE)) = by``.
 
 A bin counts when it lies within CR1 (``-n <= bx, bz < n``, ``0 <= by < MAX_LAYERS``)
 and holds at least ``t_minpoints`` points, of which at least ``t_minpoints / 4``
-(UPPER_SHARE) lie in the upper half of the bin: the *stud rule*.  The studs
-rise 4.4 mm above a block's top face into the bin above; after the push of
-step I's offsets (4 mm along the optical axis, so 1.5 mm down) their points
-fill only the lowest 3 mm of that bin
-(plus noise), while a bin of a block's own has face points over its whole
-height (or its top face, at 8 mm).  So studs never make a bin above a block,
-while every seen bin of a block keeps its points.  Its colour is that of its median
+(UPPER_SHARE) lie in the top third of the bin (above 6.4 mm): the *stud rule*.
+The studs rise 4.4 mm above a block's top face into the bin above; after the
+push of step I's offsets (4 mm along the optical axis, so 1.5 mm down) their
+points fill only the lowest 3 mm of that bin (plus noise), while a bin of a
+block's own has face points over its whole height (or its top face, at 8 mm).
+So studs never make a bin above a block, while every seen bin of a block
+keeps its points; a calibration off by up to 3 mm in height is tolerated.
+Its colour is that of its median
 point, the points ordered by the key ``r << 16 | g << 8 | b`` (the element of
 rank ``count // 2``, counting from 0); its qualitative colour is the one at
 the smallest squared RGB distance, and a bin farther than ``t_color`` from
@@ -48,12 +49,14 @@ MAX_LAYERS = 32
 # Points per chunk of the bin computation (its temporaries stay in the cache).
 CHUNK = 16384
 
-# The stud rule: a bin also needs this share of t_minpoints in its upper half.
+# The stud rule: a bin is split in y into SUBS parts, and needs UPPER_SHARE
+# of t_minpoints in its top part.
+SUBS = 3
 UPPER_SHARE = 0.25
 
 
 def upper_min(octree):
-    """Points a bin needs in its upper half (the stud rule): UPPER_SHARE * t_minpoints."""
+    """Points a bin needs in its top part (the stud rule): UPPER_SHARE * t_minpoints."""
     return int(np.ceil(UPPER_SHARE * octree.t_minpoints))
 
 
@@ -122,21 +125,21 @@ def _grid_shape(octree):
 
 
 def cell_index(xyz, octree, y_scale=Y_SCALE):
-    """Half-cell of the extended grid per point: (n,) intp.
+    """Sub-cell of the extended grid per point: (n,) intp.
 
     xyz: (n, 3) float32 octree coordinates.  Each cell of the extended grid
-    is split in y into a lower and an upper half: half-cell = cell * 2 +
-    upper, where cell = (bx + n + 1) * WE * LE + (bz + n + 1) * LE + (by + 1),
+    is split in y into SUBS parts: sub-cell = cell * SUBS + part (0 the
+    lowest), where cell = (bx + n + 1) * WE * LE + (bz + n + 1) * LE + (by + 1),
     WE = 2n + 2, LE = MAX_LAYERS + 2.  Points outside CR1, below y = 0 or
     above MAX_LAYERS are clamped into the border, so every point gets a valid
     index and no mask is needed.
     """
     we, le = _grid_shape(octree)
-    inv = np.array([1.0 / octree.dx, 2.0 / (octree.dy * y_scale), 1.0 / octree.dz], np.float32)
-    off = np.array([octree.n + 1, 2, octree.n + 1], np.float32)
+    inv = np.array([1.0 / octree.dx, SUBS / (octree.dy * y_scale), 1.0 / octree.dz], np.float32)
+    off = np.array([octree.n + 1, SUBS, octree.n + 1], np.float32)
     # Just below the upper border's top, so that truncation stays in the border.
-    hi = np.array([we, 2 * le, we], np.float32) - np.float32(0.5)
-    w = np.array([we * 2 * le, 1, 2 * le], np.float32)
+    hi = np.array([we, SUBS * le, we], np.float32) - np.float32(0.5)
+    w = np.array([we * SUBS * le, 1, SUBS * le], np.float32)
     n = len(xyz)
     out = np.empty(n, np.intp)
     flat = np.ascontiguousarray(xyz).reshape(-1)
@@ -190,18 +193,18 @@ def _select_rank(hist, rank):
 def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
     """Counts and key-median colours per kept cell, in three histogram passes.
 
-    half: (k,) intp half-cell per point (cell * 2 + upper).  A cell is kept
-    when it is interior, holds >= tmin points and >= tupper of them in its
-    upper half.  The key r<<16|g<<8|b orders points lexicographically by
+    half: (k,) intp sub-cell per point (cell * SUBS + part).  A cell is
+    kept when it is interior, holds >= tmin points and >= tupper of them in
+    its top part.  The key r<<16|g<<8|b orders points lexicographically by
     (r, g, b): the median's r comes from a 256-bin histogram of r per kept cell,
     its g from a histogram of g among the cell's points of that r, its b
     likewise.  Returns (kept cells (m,), counts (m,), median (m, 3) uint8,
     points inside the bounds).
     """
-    halves = np.bincount(half, minlength=2 * ncell).reshape(ncell, 2)
-    counts_all = halves.sum(axis=1)
+    parts = np.bincount(half, minlength=SUBS * ncell).reshape(ncell, SUBS)
+    counts_all = parts.sum(axis=1)
     inside = int(counts_all[interior].sum())
-    kept = np.flatnonzero((counts_all >= tmin) & (halves[:, 1] >= tupper) & interior)
+    kept = np.flatnonzero((counts_all >= tmin) & (parts[:, -1] >= tupper) & interior)
     m = len(kept)
     counts = counts_all[kept]
     median = np.zeros((m, 3), np.uint8)
@@ -209,8 +212,9 @@ def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
         return kept, counts, median, inside
     # Group of each point: 1 + its kept cell's index, 0 for the rest (a
     # small table gathered per point, so the histograms are small too).
-    lut = np.zeros(2 * ncell, np.intp)
-    lut[2 * kept] = lut[2 * kept + 1] = np.arange(1, m + 1)
+    lut = np.zeros(SUBS * ncell, np.intp)
+    for j in range(SUBS):
+        lut[SUBS * kept + j] = np.arange(1, m + 1)
     gid = lut[half]
     r = np.ascontiguousarray(rgb[:, 0])
     hist = np.bincount(gid * 256 + r, minlength=(m + 1) * 256).reshape(m + 1, 256)[1:]
@@ -291,6 +295,6 @@ def median_colour(rgb):
     rgb = np.asarray(rgb, np.uint8)
     if len(rgb) == 0:
         raise EmptyCloudError("no points to take a colour from")
-    half = np.ones(len(rgb), np.intp)
+    half = np.full(len(rgb), SUBS - 1, np.intp)
     _, _, median, _ = _median_in_cells(half, rgb, 1, 1, 0, np.ones(1, bool))
     return median[0]

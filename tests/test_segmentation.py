@@ -47,9 +47,9 @@ def test_bins_thresholds_and_bounds():
 
 
 def test_octree_coordinates_scale_y():
-    """p1's y is model y times DX/DY: a point at model y = 15 mm lies in bin layer 1."""
+    """p1's y is model y times DX/DY: a point at model y = 18 mm lies in bin layer 1."""
     o = OctreeSettings(t_minpoints=1)
-    model = np.array([[1.0, 15.0, 1.0], [1.0, 9.0, 20.0]])
+    model = np.array([[1.0, 18.0, 1.0], [1.0, 9.0, 20.0]])
     bins = segment(to_octree(model), np.array([o.red, o.red], np.uint8), o)
     assert bins == [Bin(0, 1, 0, "r"), Bin(0, 0, 1, "r")]
     assert Y_SCALE == pytest.approx(DX / DY)
@@ -89,12 +89,17 @@ def test_colour_categorisation_and_t_color():
 
 
 def test_stud_rule():
-    """A bin whose points all lie in its lowest third (studs above a block) is not a bin."""
+    """A bin whose points all lie low in it (studs above a block) is not a bin; it
+    needs t_minpoints / 4 points in its top third."""
     o = OctreeSettings()
     xyz, rgb = cloud(box_points(0, 0, 0, 300, o.red),
-                     box_points(0, 0, 1, 200, o.red, y_lo=0.0, y_hi=0.33),   # stud points only
-                     box_points(1, 0, 1, 200, o.red, y_lo=0.6, y_hi=0.9))    # a top face
-    assert segment(xyz, rgb, o) == [Bin(0, 0, 0, "r"), Bin(1, 0, 1, "r")]
+                     box_points(0, 0, 1, 200, o.red, y_lo=0.0, y_hi=0.6),    # stud points only
+                     box_points(1, 0, 1, 200, o.red, y_lo=0.75, y_hi=0.9),   # a top face
+                     box_points(2, 0, 1, 186, o.red, y_lo=0.0, y_hi=0.6),    # 14 points up high:
+                     box_points(2, 0, 1, 14, o.red, y_lo=0.7, y_hi=1.0),     # one too few
+                     box_points(3, 0, 1, 185, o.red, y_lo=0.0, y_hi=0.6),    # 15: enough
+                     box_points(3, 0, 1, 15, o.red, y_lo=0.7, y_hi=1.0))
+    assert segment(xyz, rgb, o) == [Bin(0, 0, 0, "r"), Bin(1, 0, 1, "r"), Bin(3, 0, 1, "r")]
 
 
 def test_bad_input():
