@@ -207,6 +207,17 @@ def test_light_options_change_the_image():
         bright[table][..., 0].mean() - bright[table][..., 2].mean() + 20
 
 
+def test_gloss_adds_highlights_on_the_bricks_only():
+    blocks = [Block("d22", -1, -1, 0, "b")]
+    behind = CLEAN.with_changes(light_azimuth=0.0, light_elevation=25.0)   # a lamp over the Kinect
+    matte = Simulator(blocks, behind.with_changes(gloss=0.0)).render("f").rgb.astype(int)
+    glossy = Simulator(blocks, behind.with_changes(gloss=0.5)).render("f").rgb.astype(int)
+    diff = (glossy - matte).sum(axis=2)
+    assert diff.min() >= 0 and (diff > 60).sum() > 100          # the front face shines
+    rows, cols = np.nonzero(diff > 3)
+    assert 200 < np.median(rows) < 280 and 290 < np.median(cols) < 390   # on the brick
+
+
 # --- determinism, options, pose ---------------------------------------------
 
 def test_same_seed_same_frames_other_seed_or_frame_differs():

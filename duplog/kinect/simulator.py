@@ -29,7 +29,8 @@ The Kinect model (duplog.kinect.camera for intrinsics and the disparity fit):
   450 mm .. 4 m.
 * colour: rendered from the RGB camera's own pose (camera.DEPTH_TO_RGB_MM,
   camera.RGB intrinsics), so camera.register_colour maps it back; Lambertian
-  shading from a directional light with ambient light and cast shadows, the
+  shading from a directional light with ambient light, highlights on the
+  glossy plastic (Blinn-Phong) and cast shadows, the
   light's colour temperature partly removed by the camera's white balance,
   per-block colour variation, per-view light variation, a slight demosaicing
   blur and sensor noise.
@@ -70,6 +71,7 @@ SIGMA_AT_650 = 1.45         # mm, random depth error at 0.65 m (Khoshelham & Oud
 PROJECTOR_MM = np.array([-camera.PROJECTOR_BASELINE_MM, 0.0, 0.0])  # in depth-camera axes
 ACCEL_COUNTS_PER_G = 819
 GRAZING_RAMP = 8.0          # deg: depth loss rises from grazing - ramp to grazing
+GLOSS_EXPONENT = 12.0       # Blinn-Phong exponent of the bricks' plastic
 SHADOW_LIGHT = 0.25         # share of direct light left in a cast shadow (soft room light)
 BACKGROUND = (0.04, 0.04, 0.045)   # linear RGB of what lies beyond the table
 
@@ -114,6 +116,7 @@ class SimOptions(Record):
                               "light direction, 0 = from the camera's side")
     light_elevation: float = _f(55.0, "deg", 5.0, 90.0, "light height above the table")
     cast_shadows: bool = _f(True, doc="bricks cast shadows of the light")
+    gloss: float = _f(0.15, "", 0.0, 2.0, "strength of the highlights on the glossy bricks")
     colour_temperature: float = _f(4500.0, "K", 2000.0, 12000.0, "colour of the light")
     white_balance: float = _f(0.7, "", 0.0, 1.0, "share of the light's tint the camera removes")
     colour_variation: float = _f(0.04, "", 0.0, 0.5, "per-block colour variation (log scale)")
@@ -587,6 +590,7 @@ class Simulator:
         albedo = np.take(self._albedo, mat + 4, axis=0)
         L = self.light_dir.astype(np.float32)
         lam = np.clip(_dot(n, L), 0.0, None)
+        lit = lam > 0
         if o.cast_shadows:
             self._cast_shadows(pts, n, lam, hit, transform)
         change = float(_clipped_normal(_rng(o.seed, _COLOURS, vi), 1)[0])
@@ -594,6 +598,8 @@ class Simulator:
         s = np.float32(o.ambient) + np.float32(1.0 - o.ambient) * lam
         s *= np.float32(self._gain * level)
         lin = albedo * s[..., None]
+        if o.gloss > 0:
+            lin += self._highlights(dirs, n, mat, lam, lit)[..., None] * np.float32(level)
         lin *= self._tint.astype(np.float32)
         lin[~hit] = np.asarray(BACKGROUND, np.float32) * np.float32(level)
         np.minimum(lin, np.float32(1.0), out=lin)
@@ -633,6 +639,27 @@ class Simulator:
             d[..., 2] = 1.0
             self._rgb_dirs = d
         return self._rgb_dirs
+
+    def _highlights(self, dirs, n, mat, lam, lit):
+        """(H, W) float32 specular light (Blinn-Phong) on the bricks' glossy plastic.
+
+        Where a cast shadow dimmed the direct light (lam below its unshadowed
+        value), the highlight dims alike.
+        """
+        idx = np.flatnonzero((mat >= 0) & lit)
+        out = np.zeros(mat.shape, np.float32)
+        if len(idx) == 0:
+            return out
+        d = np.take(dirs.reshape(-1, 3), idx, axis=0)
+        nn = np.take(n.reshape(-1, 3), idx, axis=0)
+        view = -d / np.sqrt(_dot(d, d))[:, None]
+        h = view + self.light_dir.astype(np.float32)
+        h /= np.sqrt(_dot(h, h))[:, None]
+        spec = np.clip(_dot(nn, h), 0.0, 1.0) ** np.float32(GLOSS_EXPONENT)
+        full = np.clip(_dot(nn, self.light_dir.astype(np.float32)), 1e-6, None)
+        shade = np.take(lam.reshape(-1), idx) / full          # 1 lit, SHADOW_LIGHT in shadow
+        out.reshape(-1)[idx] = np.float32(self.options.gloss * self._gain) * spec * shade
+        return out
 
     def _cast_shadows(self, pts, n, lam, hit, transform):
         """Dim ``lam`` (in place) where the bricks stand between a point and the light."""
