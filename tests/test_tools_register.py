@@ -136,6 +136,11 @@ def test_bad_input_is_one_line_exit_2_and_changes_nothing(unchanged, run_tool, a
     assert_refused(run_tool(*args), *words)
 
 
+def test_text_that_is_not_utf8(unchanged, run_tool):
+    out = subprocess.run([tool_path("str"), "--set", "s1", "-"], input=b"ok\xff\xfe", capture_output=True)
+    assert out.returncode == 2 and b"not valid UTF-8" in out.stderr and b"Traceback" not in out.stderr
+
+
 def test_not_a_point_cloud_file(unchanged, run_tool, tmp_path):
     for name, text in (("a.ply", "hello\n"), ("b.pcd", "not a pcd\n"), ("c.ply", "ply\nformat ascii 1.0\nend_header\n")):
         p = tmp_path / name

@@ -279,7 +279,7 @@ class StringHandle(Handle):
         return self.s.read(lambda mm, n, _n2, _cap: bytes(mm[:n])).decode("utf-8", "replace")
 
     def write(self, text):
-        data = _text(text).encode("utf-8")
+        data = _utf8(text)
 
         def fill(mm, cap):
             mm[:len(data)] = data
@@ -289,7 +289,7 @@ class StringHandle(Handle):
 
     def append(self, text):
         """Add ``text`` at the end (under the lock: concurrent appends all land)."""
-        data = _text(text).encode("utf-8")
+        data = _utf8(text)
         with self.s.locked():
             old = self.s.read(lambda mm, n, _n2, _cap: n)
             total = old + len(data)
@@ -306,10 +306,14 @@ class StringHandle(Handle):
         self.write("")
 
 
-def _text(text):
+def _utf8(text):
+    """Text -> UTF-8 bytes; refuses non-text and undecodable input (surrogates)."""
     if not isinstance(text, str):
         raise ValidationError(f"a string structure holds text, not {type(text).__name__}")
-    return text
+    try:
+        return text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise ValidationError("the text is not valid UTF-8: convert it first (iconv -t UTF-8)") from None
 
 
 class SettingsHandle(Handle):
@@ -390,7 +394,7 @@ class SettingsHandle(Handle):
         return self._raw()[1].decode("utf-8", "replace")
 
     def write_annex(self, text):
-        annex = _text(text).encode("utf-8")
+        annex = _utf8(text)
         with self.s.locked():
             main, _ = self._raw()
             self._put(main, annex)
