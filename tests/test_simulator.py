@@ -314,6 +314,19 @@ def test_sim_source_streams_fresh_frames_of_the_demo(tmp_path):
     assert not np.array_equal(c.rgb, a.rgb)
 
 
+def test_sim_source_options_in_the_source_string():
+    src = SimSource.from_spec("sim:demo;preset=hard;seed=9;noise=0.5", fps=1000)
+    o = src.simulator.options
+    assert (o.seed, o.noise, o.misplacement) == (9, 0.5, SimOptions.preset("hard").misplacement)
+    assert SimSource.from_spec("sim", fps=1000).simulator.options == SimOptions()
+    with pytest.raises(ValidationError, match="noise"):
+        SimSource.from_spec("sim:demo;noise=-3")
+    with pytest.raises(ValidationError, match="unknown simulator settings field"):
+        SimSource.from_spec("sim:demo;nosie=1")
+    with pytest.raises(ValidationError, match="preset"):
+        SimSource.from_spec("sim:demo;preset=brutal")
+
+
 def test_sim_source_bad_assembly_is_one_clear_error(tmp_path):
     with pytest.raises(FileFormatError, match="sim:demo"):
         SimSource.from_spec(f"sim:{tmp_path / 'missing.pl'}")

@@ -741,6 +741,24 @@ def load_assembly(spec):
     return parse_blocks(text, n=N)
 
 
+def parse_options(assignments, base=None):
+    """SimOptions from ``FIELD=VALUE`` texts (``preset=NAME`` picks the base preset first)."""
+    opts = SimOptions() if base is None else base
+    rest = []
+    for text in assignments:
+        text = text.strip()
+        if not text:
+            continue
+        key, eq, value = text.partition("=")
+        if key.strip() == "preset" and eq:
+            opts = SimOptions.preset(value.strip(), seed=opts.seed)
+        else:
+            rest.append(text)
+    for text in rest:
+        opts = opts.set_text(text)
+    return opts
+
+
 class SimSource:
     """A capture source of simulated frames (``sim``, ``sim:demo``, ``sim:FILE``).
 
@@ -764,11 +782,17 @@ class SimSource:
 
     @classmethod
     def from_spec(cls, source, options=None, **kw):
-        """From a capture source string: "sim", "sim:demo" or "sim:FILE"."""
-        kind, _, spec = str(source).partition(":")
+        """From a capture source string: ``sim[:ASSEMBLY][;FIELD=VALUE...]``.
+
+        ASSEMBLY is ``demo`` (the default) or a file of facts; the fields set
+        SimOptions (``preset=hard`` first picks a preset): ``sim:demo;seed=3``,
+        ``sim:tower.pl;preset=hard;noise=2``.  ``options``, if given, is the base.
+        """
+        kind, _, rest = str(source).partition(":")
         if kind != "sim":
             raise UsageError(f"{source!r} is not a simulator source: use sim:demo or sim:FILE")
-        return cls(load_assembly(spec), options, **kw)
+        spec, *fields = rest.split(";")
+        return cls(load_assembly(spec), parse_options(fields, options), **kw)
 
     @classmethod
     def from_settings(cls, capture, options=None, **kw):
