@@ -24,11 +24,11 @@ mm times DX / DY, so that a bin is a 15.85 mm cube (step II divides y by
 (:func:`to_model_mm`).
 
 The library calls: :func:`align` (one view), :func:`combine` (any subset of
-views, with or without refinement).
+views, with or without refinement), :func:`refine_views` (the corrections
+alone).
 """
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,8 +79,8 @@ def level(xyz, rgb, capture, drop_below=True):
     """T, threshold and R: a percept -> the view's frame levelled on the grid, mm.
 
     xyz: (n, 3) camera coordinates, mm; rgb: (n, 3) uint8.  Returns (xyz, rgb)
-    float32 in mm before K and C_i (the grid surface at y = 0 after the drop,
-    x right and z away from the camera of this view); NaN points, points
+    float32 in mm before K and C_i (the grid surface at y = 0, the push
+    included; x right and z away from the camera of this view); NaN points, points
     beyond the threshold and, with ``drop_below``, points below y = 0 dropped.
     """
     xyz, rgb = check_cloud(xyz, rgb, "the percept")
@@ -151,6 +151,8 @@ def combine(views, capture=None, refine=True, corrections=None):
     capture = capture or CaptureSettings()
     if not views:
         raise MissingViewError("no views to combine: capture f, l, b and r first (fnect)")
+    for v in views:
+        _check_view(v)
     levelled = {}
     for v in VIEWS:
         if v not in views:
@@ -167,8 +169,6 @@ def combine(views, capture=None, refine=True, corrections=None):
                 f"no point of view {v} lies above the grid surface within the threshold: "
                 f"calibrate the camera (tools/calibrate) or raise threshold in f1")
         levelled[v] = (q, c)
-    for v in views:
-        _check_view(v)
     fixes = refine_views(levelled, capture) if refine else {}
     parts, cols = [], []
     for v, (q, c) in levelled.items():
