@@ -302,3 +302,48 @@ def test_live_beside_fnect_r(register, viewer_mod):
             fnect.kill()
             fnect.wait()
         v.close()
+
+
+def test_structures_removed_or_made_anew_and_the_register_stopping(register, viewer_mod):
+    live, _ = viewer_mod
+    make(register, plane=False, point_size=4)
+    register.cloud("p1").write(*red_blob((0.0, 20.0, 0.0)))
+    v = live.Viewer(register, "v1")
+    try:
+        (c, r), = v.scene.project([(0.0, 20.0, 0.0)])
+        assert classify(patch(v.scene.image(), c, r), RED) == "r"
+        v.check_register(force=True)
+        # p1 removed and made anew (another segment): the viewer follows the new one.
+        register.remove("p1")
+        register.create("p1", "pointcloud")
+        register.cloud("p1").write(*red_blob((60.0, 20.0, 0.0)))
+        for _ in range(3):
+            v.check_register(force=True)
+            v.poll()
+        (c2, r2), = v.scene.project([(60.0, 20.0, 0.0)])
+        img = v.scene.image()
+        assert classify(patch(img, c2, r2), RED) == "r" and classify(patch(img, c, r), RED) is None
+        # p1 gone: a message, no points; v1 gone: the viewer ends.
+        register.remove("p1")
+        assert v.check_register(force=True) and v.target is None and "no longer" in v.problem
+        register.remove("v1")
+        with pytest.raises(live.StopViewer):
+            v.poll()
+    finally:
+        v.close()
+
+
+def test_the_viewer_ends_when_the_register_stops(register, viewer_mod):
+    live, _ = viewer_mod
+    make(register)
+    v = live.Viewer(register, "v1")
+    try:
+        v.mark_running()
+        assert not v.check_register(force=True)
+        register.stop()
+        with pytest.raises(live.StopViewer):
+            for _ in range(200):
+                v.check_register(force=True)
+                time.sleep(0.01)
+    finally:
+        v.close()

@@ -26,7 +26,8 @@ import signal
 import sys
 import time
 
-from ..errors import RegisterError, RepresentationError, TornWriteError, ViewerError
+from ..errors import (RegisterError, RepresentationError, TornWriteError, UnknownStructureError,
+                      ViewerError)
 from ..grid import DX, DY, DZ, VIEWS
 from ..register.paths import article
 from ..representation import Bin, parse_bins, parse_facts
@@ -34,6 +35,8 @@ from .scene import DEFAULT_MAX_POINTS, Scene
 
 DRAWABLE = ("pointcloud", "octree", "string")
 POLL_SECONDS = 0.005
+# How often the viewer asks the daemon whether its structures still exist.
+CHECK_SECONDS = 1.0
 
 
 class StopViewer(Exception):
@@ -63,6 +66,8 @@ class Viewer:
         self.owns_running = False
         self.redraws = 0
         self.problem = None
+        self._next_check = time.monotonic() + CHECK_SECONDS
+        self._seen = {}                             # handle name -> version at the last check
         self._bind(self.record.structure)          # fail before opening a window
         self.scene = Scene(self.record, frame_of(self.target.name, self.target.type),
                            offscreen=offscreen, max_points=max_points)
@@ -70,7 +75,6 @@ class Viewer:
 
     # -- what is shown -------------------------------------------------------
     def _bind(self, structure):
-        from ..errors import UnknownStructureError
         try:
             kind = self.reg.type_of(structure)
         except UnknownStructureError:
@@ -120,6 +124,14 @@ class Viewer:
         except TornWriteError:
             problem = f"{t.name}: its last writer died mid-write; waiting for the next write"
             self.scene.clear()
+        except UnknownStructureError:
+            # Removed from the register: show nothing; the next check rebinds
+            # if a structure of that name comes back.
+            t.close()
+            self.target = None
+            self.scene.clear()
+            self._next_check = 0.0
+            problem = f"{t.name} is no longer in the register"
         self._problem(problem)
 
     def _problem(self, text):
@@ -130,22 +142,85 @@ class Viewer:
                 print(f"dvis {self.name}: {text}", file=sys.stderr)
 
     # -- the loop --------------------------------------------------------------
+    def _stale(self, handle, info):
+        """True when ``handle`` is an orphan: its structure was removed and made anew.
+
+        The daemon lists another version than the handle reads, and the
+        handle has not changed since the last check (a live one would have).
+        """
+        v = handle.version
+        last = self._seen.get(handle.name)
+        self._seen[handle.name] = v
+        return info.version != v and last == v
+
+    def check_register(self, force=False):
+        """About once a second: is the register there, do the structures still exist?
+
+        Raises StopViewer when the register or this viewer's settings are
+        gone; rebinds a structure that was removed and created again.
+        Returns True when something was rebound (the scene needs a redraw).
+        """
+        now = time.monotonic()
+        if not force and now < self._next_check:
+            return False
+        self._next_check = now + CHECK_SECONDS
+        try:
+            listing = {i.name: i for i in self.reg.list()}
+        except (RegisterError, OSError):
+            raise StopViewer() from None            # the register stopped (or is stopping)
+        mine = listing.get(self.name)
+        if mine is None or mine.type != "visualization":
+            raise StopViewer()
+        changed = False
+        if self._stale(self.vis, mine):
+            self.vis.close()
+            self.vis = self.reg.settings(self.name, "visualization")
+            self.vis_version = None
+            changed = True
+        shown = self.record.structure
+        info = listing.get(shown)
+        if info is None:
+            if self.target is not None:
+                self.target.close()
+                self.target = None
+                self.scene.clear()
+                self._problem(f"{shown} is no longer in the register")
+                changed = True
+        elif self.target is None or info.type != self.target.type or self._stale(self.target, info):
+            try:
+                self._bind(shown)
+                self._problem(None)
+            except ViewerError as exc:
+                self.target = None
+                self.scene.clear()
+                self._problem(str(exc))
+            changed = True
+        return changed
+
     def poll(self):
         """Take in what changed; returns True when the scene was redrawn (rendered).
 
-        Raises StopViewer when this viewer's running flag was cleared.
+        Raises StopViewer when this viewer's running flag was cleared, its
+        settings were removed or the register stopped.
         """
-        changed = False
+        changed = self.check_register()
         v = self.vis.version
         if v != self.vis_version:
             self.vis_version = v
-            rec = self.vis.read()
+            try:
+                rec = self.vis.read()
+            except UnknownStructureError:
+                raise StopViewer() from None        # the settings were removed
             if self.owns_running and not rec.running:
                 raise StopViewer()
             if rec.structure != self.record.structure:
                 try:
                     self._bind(rec.structure)
+                    self._problem(None)
                 except ViewerError as exc:
+                    if self.target is not None:
+                        self.target.close()
+                    self.target = None
                     self.scene.clear()
                     self._problem(str(exc))
             self.scene.apply(rec)
@@ -172,7 +247,7 @@ class Viewer:
             try:
                 if self.vis.read().running:
                     self.vis.update(running=False)
-            except RegisterError:
+            except (RegisterError, OSError, ValueError):
                 pass            # the register went away: nothing to clear
         for h in (self.target, self.vis):
             if h is not None:
