@@ -9,8 +9,9 @@
    goal: under 30 ms and no slower than VoxelGrid.
 2. pc combine (duplog.integration.combine) of four VGA views (4 x 307200 pixels,
    simulated, table included); goal: under 50 ms; with and without refinement.
-3. refinement: bin precision and recall with and without it on scans whose
-   assembly the simulator's "hard" preset misplaces (up to 12 mm, 7 deg per view).
+3. bin precision, recall (of the visible bins) and colour accuracy on simulated
+   scans, with and without refinement, on the simulator's "default" preset and
+   its "hard" one, which misplaces the assembly by up to 12 mm and 7 deg per view.
 
 Medians of repeated runs; the machine is shared, so the ratios (measured in the
 same run) say more than the absolute times.
@@ -94,24 +95,25 @@ def main():
     print(f"   combine, no refinement      {t_comb:8.1f} ms   (goal < 50 ms)")
     print(f"   combine, refined            {t_ref:8.1f} ms   ratio = {t_ref / t_comb:.2f}")
 
-    # 3. what refinement wins on misplaced assemblies.
-    print("\n3. refinement on the 'hard' preset (misplacement sd 4 mm, rotation sd 2.5 deg per view)")
-    print("   assembly                 without: P     R      with: P     R")
+    # 3. bins against the truth, and what refinement wins on misplaced assemblies.
     cases = [("demo", DEMO_ASSEMBLY, 1)] + [
         (f"generated {k} blocks", format_facts(generate(k, seed=s)), s)
         for k, s in ((5, 1), (7, 2), (9, 3))][: 1 if quick else 3]
-    tot = np.zeros(4)
     o1 = OctreeSettings()
-    for name, text, seed in cases:
-        blocks, opt, views = simulated_views(text, "hard", seed)
-        cap = opt.true_capture_settings()
-        p0, r0, _ = bin_scores(segment(*combine(views, cap, refine=False), o1), blocks)
-        p1, r1, _ = bin_scores(segment(*combine(views, cap, refine=True), o1), blocks)
-        tot += [p0, r0, p1, r1]
-        print(f"   {name:22s}   {p0:6.3f} {r0:6.3f}      {p1:6.3f} {r1:6.3f}")
-    m = tot / len(cases)
-    print(f"   {'mean':22s}   {m[0]:6.3f} {m[1]:6.3f}      {m[2]:6.3f} {m[3]:6.3f}")
-
+    for preset, what in (("default", "a real Kinect v1, misplacement sd 1.5 mm and 0.8 deg"),
+                         ("hard", "noise x1.6, dim warm light, misplacement sd 4 mm and 2.5 deg")):
+        print(f"\n3. bins on the '{preset}' preset ({what}): precision, recall of the visible bins, colour")
+        print("   assembly                 without refinement: P  R      with:  P     R     colour")
+        tot = np.zeros(5)
+        for name, text, seed in cases:
+            blocks, opt, views = simulated_views(text, preset, seed)
+            cap = opt.true_capture_settings()
+            p0, r0, _ = bin_scores(segment(*combine(views, cap, refine=False), o1), blocks)
+            p1, r1, c1 = bin_scores(segment(*combine(views, cap, refine=True), o1), blocks)
+            tot += [p0, r0, p1, r1, c1]
+            print(f"   {name:22s}   {p0:6.3f} {r0:6.3f}      {p1:6.3f} {r1:6.3f} {c1:6.3f}")
+        m = tot / len(cases)
+        print(f"   {'mean':22s}   {m[0]:6.3f} {m[1]:6.3f}      {m[2]:6.3f} {m[3]:6.3f} {m[4]:6.3f}")
 
 if __name__ == "__main__":
     main()
