@@ -179,3 +179,19 @@ def test_wait_returns_complete_writes_only(register):
     assert v % 2 == 1
     with pytest.raises(TornWriteError):
         h.read()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_writer_stopped_by_a_signal_leaves_no_torn_structure(register, sig):
+    import time
+    register.create("p1", "pointcloud")
+    h = register.cloud("p1")
+    for _ in range(2):
+        w = spawn("write_forever", register.name, "p1")
+        ready(w)
+        time.sleep(0.2)  # it spends nearly all its time inside writes
+        w.send_signal(sig)
+        w.wait(timeout=30)
+        assert not h.is_torn()
+        xyz, rgb = h.read()
+        assert len(xyz) == 400000 and (xyz == xyz[0, 0]).all() and (rgb == int(xyz[0, 0]) % 256).all()

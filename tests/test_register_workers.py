@@ -59,6 +59,23 @@ def writer(reg, name, kind, count):
     return {"writes": int(count)}
 
 
+def write_forever(reg, name):
+    """Rewrite a big cloud again and again until stopped by a signal."""
+    from duplog.register import Register
+    import numpy as np
+    h = Register.attach(reg).cloud(name)
+    xyz = np.zeros((400000, 3), np.float32)
+    rgb = np.zeros((400000, 3), np.uint8)
+    k = 0
+    while True:
+        xyz[:] = k
+        rgb[:] = k % 256
+        h.write(xyz, rgb)
+        if k == 0:
+            print(json.dumps({"ready": True}), flush=True)
+        k += 1
+
+
 def reader(reg, name, kind, stop_file):
     from duplog.register import Register
     r = Register.attach(reg)

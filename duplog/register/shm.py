@@ -38,6 +38,8 @@ access, which is all this needs from the hardware.
 
 import mmap
 import os
+import signal
+import threading
 import time
 
 import posix_ipc
@@ -62,6 +64,9 @@ W_MAGIC, W_TYPE, W_STATE, W_VERSION, W_GEN, W_COUNT, W_COUNT2, W_CAPACITY, W_WRI
 
 # Bytes per point in a point-cloud data segment: x, y, z float32 then r, g, b uint8.
 POINT_BYTES = 15
+
+# Signals held back during a write (see Structure.write).
+_DEFERRED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
 # A reader whose copies keep being overtaken by writes takes the shared lock
 # after this many attempts, which guarantees progress.
@@ -379,12 +384,37 @@ class Structure:
     def write(self, nbytes, fill, count, count2=0, keep=None):
         """Write under the seqlock; the caller holds the writer lock (see locked()).
 
+        Ctrl-C, SIGTERM, SIGHUP and SIGQUIT are held back for the few
+        milliseconds of the write and delivered right after it, so that a
+        tool stopped by them never leaves a torn structure (SIGKILL does;
+        that is what the torn state is for).
+
         ``nbytes``: bytes the data need; ``fill(data_mmap, capacity)`` writes
         them; ``count``/``count2`` go to the header.  When the data do not
         fit, a new generation of at least twice the old capacity is made.
         ``keep(old_mm, new_mm)``, if given, is called on growth before
         ``fill`` (for appends, which keep what was there).
         """
+        if threading.current_thread() is not threading.main_thread():
+            return self._write(nbytes, fill, count, count2, keep)  # only main sets handlers
+        # Not a signal mask: numpy's threads would take a process signal the
+        # main thread blocks, and its default action would kill us mid-write.
+        pending = []
+        saved = {}
+        for sig in _DEFERRED:
+            try:
+                saved[sig] = signal.signal(sig, lambda signum, frame: pending.append(signum))
+            except (ValueError, OSError):
+                pass
+        try:
+            self._write(nbytes, fill, count, count2, keep)
+        finally:
+            for sig, handler in saved.items():
+                signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+            for sig in pending:
+                signal.raise_signal(sig)
+
+    def _write(self, nbytes, fill, count, count2, keep):
         words = self.header.words
         self._check_live()
         v = words[W_VERSION]
