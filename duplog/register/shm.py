@@ -32,8 +32,14 @@ copies, and re-reads it; a changed or odd version means "copy again".  If the
 version stays odd while the lock is free, the writer died mid-write: the data
 are reported torn (TornWriteError) until the next complete write, which
 starts from the odd version and leaves an even one greater than any before.
-x86-64 keeps stores in order, and every header word is one aligned 8-byte
-access, which is all this needs from the hardware.
+x86-64 keeps stores in order and loads in order, and every header word is
+one aligned 8-byte access, which is all this needs from the hardware (on a
+weakly ordered CPU such as ARM the seqlock would need memory barriers that
+Python cannot issue; DupLog's machine, the Kinect's PC, is x86-64).
+
+A write is short and is not interrupted by Ctrl-C or SIGTERM (they are held
+back until it is whole, see Structure.write), so only SIGKILL, a crash or
+power loss leaves a torn structure.
 """
 
 import mmap
