@@ -58,7 +58,6 @@ while True:
         if text == "end":
             break
         print(f"{now - float(text):.9f}", flush=True)
-    v = h.version
 """
 
 
