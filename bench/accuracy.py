@@ -87,6 +87,9 @@ def run_one(task):
     bp, br, _ = set_score(seen_bins, found_bins)
     d22_truth = set(split_d22(vis.visible_blocks()))
     sp, sr, _ = set_score(d22_truth, set(result.blocks))
+    step, iv_alone = None, None
+    if not s.exact:
+        step, iv_alone = first_failing_step(truth, vis, result)
     return {
         "k": k, "seed": seed, "level": level,
         "truth": [b.fact() for b in truth],
@@ -96,8 +99,33 @@ def run_one(task):
         "failures": [[f.cls, f.reason] for f in s.failures],
         "bin_precision": bp, "bin_recall": br,
         "d22_precision": sp, "d22_recall": sr,
+        "failing_step": step, "iv_alone": iv_alone,
         "seconds": seconds, "steps": result.times,
     }
+
+
+def first_failing_step(truth, vis, result):
+    """Which step went wrong first in a failed scan, and could step IV alone have made it?
+
+    II: a bin of the wrong colour, or a bin outside every truth block;
+    III: step III's 2x2 blocks differ from the visible truth split into 2x2
+    halves (hidden blocks found or not both count as right);
+    IV: otherwise.  ``iv_alone``: step IV, given the true 2x2 halves of the
+    visible blocks, returns the visible truth exactly.
+    """
+    from duplog import logic
+    from duplog.score import split_d22
+    occ = _occ(truth)
+    if any((b.x, b.z, b.y) not in occ or occ[(b.x, b.z, b.y)] != b.c for b in result.bins):
+        step = "II"
+    else:
+        visible = set(split_d22(vis.visible_blocks()))
+        every = set(split_d22(truth))
+        found = set(result.blocks)
+        step = "III" if (visible - found) or (found - every) else "IV"
+    want = sorted(vis.visible_blocks())
+    iv_alone = sorted(logic.group_assembly(sorted(split_d22(want)))) == want
+    return step, iv_alone
 
 
 def _occ(blocks):
@@ -211,6 +239,18 @@ def report(rows, args, wall):
         lines += ["", f"## By number of blocks, noise level {lv}", ""]
         lines += table([r for r in rows if r["level"] == lv], "k", "blocks")
     lines += ["", "## Error classes (thesis 8.1; rules in duplog/score.py)", ""] + class_table(rows)
+    lines += ["", "## Which step fails first (failed scans)", "",
+              "II: a bin of a wrong colour or outside every block; III: step III's 2x2 blocks "
+              "differ from the visible truth's 2x2 halves; IV: step III was right. *IV alone*: "
+              "step IV given the true 2x2 halves returns the truth.", "",
+              "| noise level | failed | first failing step II | III | IV | IV alone right |",
+              "|---|---|---|---|---|---|"]
+    for lv in sorted({r["level"] for r in rows}, key=_level_key):
+        bad = [r for r in rows if r["level"] == lv and not r["exact"]]
+        c = Counter(r.get("failing_step") for r in bad)
+        ok = sum(1 for r in bad if r.get("iv_alone"))
+        lines.append(f"| {lv} | {len(bad)} | {c.get('II', 0)} | {c.get('III', 0)} | "
+                     f"{c.get('IV', 0)} | {ok} of {len(bad)} |")
     steps = defaultdict(list)
     for r in rows:
         for name, t in (r.get("steps") or {}).items():
@@ -222,7 +262,8 @@ def report(rows, args, wall):
     if bad:
         lines += ["", "## Some failures", ""]
         for r in bad:
-            lines.append(f"- level {r['level']}, {r['k']} blocks, seed {r['seed']}: "
+            lines.append(f"- level {r['level']}, {r['k']} blocks, seed {r['seed']}, "
+                         f"step {r.get('failing_step')} first: "
                          + "; ".join(f"{c}: {why}" for c, why in r["failures"]))
     lines += ["", f"![accuracy]({os.path.basename(args.out)}.png)", ""]
     return lines

@@ -27,12 +27,14 @@ group is one failure, classified by the first rule that holds:
 3. ``alignment`` (incorrect alignment, 8.1.1): a scanned block of the same
    kind and colour as a missed one, shifted (the percepts did not line up, or
    the assembly stood off the grid);
-4. ``occlusion`` (8.1.3): the scan misses truth bins that no camera sees well
-   (visible fraction under one half), or a missed block shows at most two well
-   visible bins (step III reads a grouping of two or fewer bins as noise,
-   table 5.1);
+4. ``occlusion`` (8.1.3): part of what the scan lacks is hidden: some truth
+   bin it misses is seen well by no camera (visible fraction under one half;
+   a partly hidden block leaves step III several windows of equal weight), or
+   a missed block shows at most two well visible bins (step III reads a
+   grouping of two or fewer bins as noise, table 5.1);
 5. ``noise`` (8.1.2): everything else: a phantom block from stray bins, a
-   visible block lost to missing depth, shadows or too few points.
+   block lost although all it lacks was in plain view (missing depth,
+   shadows, too few points).
 
 Pure Python apart from the visibility computation.
 """
@@ -174,8 +176,9 @@ def classify(truth, scanned, vis):
     if truth:
         lacking = [c for c in occ_t if c not in occ_s]
         poorly = [c for c in lacking if vis.bins.get(c, 0.0) < vis.min_fraction]
-        if lacking and len(poorly) == len(lacking) and (not scanned or set(occ_s) <= set(occ_t)):
-            return "occlusion", f"{what}: the bins it lacks are hidden from every camera"
+        if poorly:
+            return "occlusion", (f"{what}: {len(poorly)} of the {len(lacking)} bins it lacks "
+                                 f"are hidden from every camera")
         for t in truth:
             seen = [c for c in t.bins() if vis.bins.get(c, 0.0) >= vis.min_fraction]
             if len(seen) <= 2 and not scanned:
