@@ -107,7 +107,8 @@ def run_one(task):
 def first_failing_step(truth, vis, result):
     """Which step went wrong first in a failed scan, and could step IV alone have made it?
 
-    II: a bin of the wrong colour, or a bin outside every truth block;
+    II: a bin of the wrong colour, or three or more bins outside every truth
+    block (fewer, step III reads as noise);
     III: step III's 2x2 blocks differ from the visible truth split into 2x2
     halves (hidden blocks found or not both count as right);
     IV: otherwise.  ``iv_alone``: step IV, given the true 2x2 halves of the
@@ -116,7 +117,9 @@ def first_failing_step(truth, vis, result):
     from duplog import logic
     from duplog.score import split_d22
     occ = _occ(truth)
-    if any((b.x, b.z, b.y) not in occ or occ[(b.x, b.z, b.y)] != b.c for b in result.bins):
+    wrong = sum(1 for b in result.bins if (b.x, b.z, b.y) in occ and occ[(b.x, b.z, b.y)] != b.c)
+    stray = sum(1 for b in result.bins if (b.x, b.z, b.y) not in occ)
+    if wrong or stray >= 3:
         step = "II"
     else:
         visible = set(split_d22(vis.visible_blocks()))
@@ -240,7 +243,7 @@ def report(rows, args, wall):
         lines += table([r for r in rows if r["level"] == lv], "k", "blocks")
     lines += ["", "## Error classes (thesis 8.1; rules in duplog/score.py)", ""] + class_table(rows)
     lines += ["", "## Which step fails first (failed scans)", "",
-              "II: a bin of a wrong colour or outside every block; III: step III's 2x2 blocks "
+              "II: a bin of a wrong colour, or 3 or more bins outside every block; III: step III's 2x2 blocks "
               "differ from the visible truth's 2x2 halves; IV: step III was right. *IV alone*: "
               "step IV given the true 2x2 halves returns the truth.", "",
               "| noise level | failed | first failing step II | III | IV | IV alone right |",
@@ -325,7 +328,9 @@ def main(argv=None):
     with open(args.out + ".json", "w") as fh:
         json.dump(rows, fh, indent=1)
     plot(rows, args.out + ".png")
-    print("\n".join(lines[:12 + len(levels)]))
+    head = lines[:lines.index("## By noise level") + 4 + len(levels)]
+    steps_at = lines.index("## Which step fails first (failed scans)")
+    print("\n".join(head + [""] + lines[steps_at:steps_at + 6 + len(levels)]))
     print(f"wrote {args.out}.md, .png, .json")
     return 0
 
