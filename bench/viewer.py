@@ -5,9 +5,10 @@
 Starts its own register, a writer process that rewrites p1 at 30 fps (two
 clouds in turn, so every write changes the picture), and an off-screen viewer
 (the dvis loop: poll the versions, read, update the points in place, render).
-Baseline in the same run: the same scene rendering the same clouds without
-the register (no reads, no polling), as fast as it can.  Run with the default
-display subset (at most 60,000 points drawn) and with every point drawn.
+Runs: dvis's default (an even subset of the cloud sized to redraw within
+40 ms, see duplog.viewer.scene) and every point drawn.  Baseline in the same
+run: the same scene rendering the same clouds with as many points as the live
+run drew, without the register (no reads, no polling), as fast as it can.
 Goal: at least 20 redraws/s.  The machine may be shared: figures are medians
 of the per-second rates.
 """
@@ -67,6 +68,7 @@ def rates(counts_times):
 
 
 def render_only(scene_mod, settings, clouds, seconds, max_points):
+    """Renders/s of the same scene with a fixed number of points, no register, no polling."""
     s = scene_mod.Scene(settings, max_points=max_points)
     times = []
     t0 = time.monotonic()
@@ -81,29 +83,35 @@ def render_only(scene_mod, settings, clouds, seconds, max_points):
     return rates(times)
 
 
-def live(reg_name, files, seconds, max_points):
+def live(reg_name, files, seconds, max_points, budget):
+    """(redraws/s, median points drawn, writer fps) of the dvis loop beside the writer."""
     from duplog.register import Register
     from duplog.viewer.live import POLL_SECONDS, Viewer
     reg = Register.attach(reg_name)
-    v = Viewer(reg, "v1", max_points=max_points)
+    v = Viewer(reg, "v1", max_points=max_points, budget=budget)
     code = WRITER.format(root=ROOT, reg=reg_name, a=files[0], b=files[1], rgb=files[2],
                          seconds=seconds)
     writer = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    times = []
+    times, drawn = [], []
     t0 = time.monotonic()
     while writer.poll() is None and time.monotonic() - t0 < seconds + 10:
         if v.poll():
             times.append(time.monotonic())
+            drawn.append(v.scene.shown_points)
         else:
             time.sleep(POLL_SECONDS)
     out, _ = writer.communicate(timeout=30)
     v.close()
-    return rates(times[1:]), float(out.strip() or 0)
+    # The first second adapts the level of detail; count from then on.
+    keep = [i for i, t in enumerate(times) if t - t0 >= 1.0] or list(range(len(times)))
+    return (rates([times[i] for i in keep]), int(np.median([drawn[i] for i in keep] or [0])),
+            float(out.strip() or 0))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=6.0)
+    ap.add_argument("--seconds", type=float, default=8.0, help="live seconds per run")
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved live/baseline rounds")
     ap.add_argument("--points", type=int, default=300000)
     a = ap.parse_args()
 
@@ -131,13 +139,22 @@ def main():
         reg.cloud("p1").write(*clouds[0])
 
         print(f"viewer benchmark: {a.points} points, window {settings.width}x{settings.height}, "
-              f"off-screen {kind}, writer at 30 fps, {a.seconds:.0f} s per run")
-        for max_points, label in ((scene_mod.DEFAULT_MAX_POINTS, "default subset"), (0, "all points")):
-            base = render_only(scene_mod, settings, clouds, a.seconds / 2, max_points)
-            got, fps = live(reg_name, files, a.seconds, max_points)
-            drawn = min(a.points, max_points or a.points)
-            print(f"  {label:15s} ({drawn:6d} drawn): live {got:5.1f} redraws/s "
-                  f"(writer {fps:4.1f} fps); render-only baseline {base:5.1f}/s; "
+              f"off-screen {kind}, writer at 30 fps, {a.seconds:.0f} s live per run in {a.rounds} rounds")
+        from duplog.viewer.scene import FRAME_BUDGET
+        runs = (("adaptive (dvis)", 0, FRAME_BUDGET), ("all points", 0, None))
+        for label, cap, budget in runs:
+            # Interleaved rounds: the machine's load changes from second to second.
+            lives, bases, drawns, fpss = [], [], [], []
+            for _ in range(a.rounds):
+                got, drawn, fps = live(reg_name, files, a.seconds / a.rounds, cap, budget)
+                lives.append(got)
+                drawns.append(drawn)
+                fpss.append(fps)
+                bases.append(render_only(scene_mod, settings, clouds, a.seconds / a.rounds / 2, drawn))
+            got, drawn, fps, base = (float(np.median(lives)), int(np.median(drawns)),
+                                     float(np.median(fpss)), float(np.median(bases)))
+            print(f"  {label:15s}: live {got:5.1f} redraws/s, {drawn:6d} points drawn "
+                  f"(writer {fps:4.1f} fps); render-only baseline at {drawn} points {base:5.1f}/s; "
                   f"ratio {got / base if base else 0:.2f}"
                   + ("   goal >= 20: met" if got >= 20 else "   goal >= 20: NOT met"))
         for f in files:

@@ -347,3 +347,18 @@ def test_the_viewer_ends_when_the_register_stops(register, viewer_mod):
                 time.sleep(0.01)
     finally:
         v.close()
+
+
+def test_a_still_cloud_is_redrawn_at_full_detail(register, viewer_mod, monkeypatch):
+    live, scene = viewer_mod
+    make(register)
+    n = scene.START_POINTS * 2
+    register.cloud("p1").write(*red_blob((0.0, 20.0, 0.0), n=n))
+    v = live.Viewer(register, "v1")
+    try:
+        assert v.scene.shown_points == scene.START_POINTS      # the live level of detail
+        monkeypatch.setattr(live, "STILL_SECONDS", 0.0)
+        assert v.poll() and v.scene.shown_points == n          # nothing changed: every point
+        assert not v.poll()
+    finally:
+        v.close()

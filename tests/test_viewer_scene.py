@@ -191,6 +191,46 @@ def test_large_cloud_is_drawn_as_an_even_subset(scene_mod):
     assert scene_mod.subset(1000, 60000) is None and scene_mod.subset(10 ** 6, 0) is None
 
 
+def test_level_of_detail_follows_the_redraw_time_and_still_frames_are_full(scene_mod):
+    n = 200000
+    xyz = np.random.default_rng(2).normal(0, 30, (n, 3)).astype(np.float32)
+    rgb = np.full((n, 3), 128, np.uint8)
+    s = scene_mod.Scene(VisualizationSettings(width=160, height=120), budget=0.04)
+    try:
+        s.show_cloud(xyz, rgb)
+        assert s.shown_points == scene_mod.START_POINTS and s.subsampled()
+        s.adapt(0.08)                       # twice the budget: half the points
+        s.show_cloud(xyz, rgb)
+        assert s.shown_points == scene_mod.START_POINTS // 2
+        for _ in range(10):                 # far too slow, redraw after redraw: a floor
+            s.adapt(1.0)
+            s.show_cloud(xyz, rgb)
+        assert s.shown_points == scene_mod.MIN_POINTS
+        s.adapt(0.01)                       # fast: grows by at most a quarter a step
+        s.show_cloud(xyz, rgb)
+        assert s.shown_points == int(scene_mod.MIN_POINTS * 1.25)
+        s.adapt(0.04)                       # on budget: stays
+        s.show_cloud(xyz, rgb)
+        assert s.shown_points == int(scene_mod.MIN_POINTS * 1.25)
+        assert s.full_detail() and s.shown_points == n and not s.subsampled()
+        assert not s.full_detail()
+        for _ in range(40):
+            s.adapt(0.001)
+            s.show_cloud(xyz, rgb)
+        assert s.shown_points == n          # never more than the cloud
+    finally:
+        s.close()
+    capped = scene_mod.Scene(VisualizationSettings(width=160, height=120), max_points=1000)
+    try:
+        capped.show_cloud(xyz, rgb)
+        assert capped.shown_points == 1000 and not capped.subsampled()
+        capped.adapt(10.0)                  # no budget: fixed
+        capped.show_cloud(xyz, rgb)
+        assert capped.shown_points == 1000
+    finally:
+        capped.close()
+
+
 def test_settings_background_size_and_helpers(scene_mod):
     s = scene_mod.Scene(VisualizationSettings(width=300, height=200, plane=False))
     try:

@@ -31,12 +31,14 @@ from ..errors import (RegisterError, RepresentationError, TornWriteError, Unknow
 from ..grid import DX, DY, DZ, VIEWS
 from ..register.paths import article
 from ..representation import Bin, parse_bins, parse_facts
-from .scene import DEFAULT_MAX_POINTS, Scene
+from .scene import DEFAULT_MAX_POINTS, FRAME_BUDGET, Scene
 
 DRAWABLE = ("pointcloud", "octree", "string")
 POLL_SECONDS = 0.005
 # How often the viewer asks the daemon whether its structures still exist.
 CHECK_SECONDS = 1.0
+# A cloud unchanged this long is redrawn at full detail.
+STILL_SECONDS = 0.5
 
 
 class StopViewer(Exception):
@@ -55,7 +57,8 @@ class Viewer:
     ViewerError when the structure it shows is missing or cannot be drawn.
     """
 
-    def __init__(self, reg, name, offscreen=True, max_points=DEFAULT_MAX_POINTS):
+    def __init__(self, reg, name, offscreen=True, max_points=DEFAULT_MAX_POINTS,
+                 budget=FRAME_BUDGET):
         self.reg = reg
         self.name = name
         self.vis = reg.settings(name, "visualization")
@@ -70,7 +73,8 @@ class Viewer:
         self._seen = {}                             # handle name -> version at the last check
         self._bind(self.record.structure)          # fail before opening a window
         self.scene = Scene(self.record, frame_of(self.target.name, self.target.type),
-                           offscreen=offscreen, max_points=max_points)
+                           offscreen=offscreen, max_points=max_points, budget=budget)
+        self._last_change = time.monotonic()
         self.draw()
 
     # -- what is shown -------------------------------------------------------
@@ -203,7 +207,9 @@ class Viewer:
         Raises StopViewer when this viewer's running flag was cleared, its
         settings were removed or the register stopped.
         """
+        t0 = time.perf_counter()
         changed = self.check_register()
+        drew = False
         v = self.vis.version
         if v != self.vis_version:
             self.vis_version = v
@@ -228,11 +234,19 @@ class Viewer:
             changed = True
         if self.target is not None and self.target.version != self.target_version:
             self.draw()
-            changed = True
+            changed = drew = True
         if changed:
             self.scene.render()
             self.redraws += 1
-        return changed
+            if drew:
+                self.scene.adapt(time.perf_counter() - t0)
+            self._last_change = time.monotonic()
+            return True
+        if time.monotonic() - self._last_change > STILL_SECONDS and self.scene.full_detail():
+            self.scene.render()                 # the still frame: every point
+            self.redraws += 1
+            return True
+        return False
 
     def mark_running(self):
         """Set the running flag (vis -s clears it to stop this viewer)."""
@@ -258,6 +272,7 @@ class Viewer:
 
     def run_offscreen(self, path, live=False):
         """Render to ``path`` (PNG); with ``live``, rewrite it on every change until stopped."""
+        self.scene.full_detail()
         self.scene.save(path)
         if not live:
             return
@@ -284,8 +299,7 @@ class Viewer:
             try:
                 if term:
                     raise StopViewer()
-                if self.poll():
-                    p.render()
+                self.poll()                      # renders itself when something changed
             except StopViewer:
                 stopped.append(True)
                 p.iren.interactor.TerminateApp()

@@ -53,9 +53,15 @@ VIEW_DISTANCE = 380.0
 # Attempts to open a window before giving up on the X server.
 WINDOW_RETRIES = 4
 
-# Points drawn at most; beyond, an even subset (software OpenGL draws about
-# 2 million points a second on one core).  0 = all.
-DEFAULT_MAX_POINTS = 60000
+# Level of detail of clouds.  Software OpenGL (Mesa llvmpipe) draws only a
+# few million points a second, so a live viewer draws an even subset whose
+# size adapts to keep each redraw within FRAME_BUDGET seconds: between
+# MIN_POINTS and the cap (max_points; 0 = no cap).  A cloud that stops
+# changing is redrawn once at full detail (up to the cap).
+DEFAULT_MAX_POINTS = 0
+START_POINTS = 60000
+MIN_POINTS = 5000
+FRAME_BUDGET = 1.0 / 25
 
 _template_cache = {}
 
@@ -223,11 +229,17 @@ class Scene:
     """
 
     def __init__(self, settings=None, frame="model", offscreen=True,
-                 max_points=DEFAULT_MAX_POINTS, bin_size=(DX, DY, DZ)):
+                 max_points=DEFAULT_MAX_POINTS, bin_size=(DX, DY, DZ), budget=None):
         import pyvista as pv
         self.settings = settings or VisualizationSettings()
         self.frame = frame
-        self.max_points = max_points
+        self.max_points = max_points            # cap on points drawn (0: none)
+        self.budget = budget                    # seconds per redraw to adapt to (None: fixed)
+        self.lod = START_POINTS if budget else 0    # points drawn now, at most (0: all)
+        if max_points and self.lod:
+            self.lod = min(self.lod, max_points)
+        self._full = False                      # draw the next cloud at full detail
+        self._cloud = None                      # the last cloud shown (xyz, rgb, octree_coords)
         self.bin_size = tuple(bin_size)
         size = (self.settings.width, self.settings.height)
         self.plotter = pv.Plotter(off_screen=offscreen, window_size=size)
@@ -251,7 +263,7 @@ class Scene:
         self.mesh = None
         self.actor = None
         self.shown_points = 0       # points of the cloud drawn (after subsetting)
-        self._subset = (None, None)
+        self._subset = (None, None, None)
         self._helpers = {}
         self._message = None
         self.apply(self.settings, force=True)
@@ -343,10 +355,12 @@ class Scene:
             octree_coords = self.frame == "model"
         xyz = np.asarray(xyz, np.float32).reshape(-1, 3)
         rgb = np.asarray(rgb, np.uint8).reshape(-1, 3)
+        self._cloud = (xyz, rgb, octree_coords)
         n = len(xyz)
-        if self._subset[0] != n:
-            self._subset = (n, subset(n, self.max_points))
-        idx = self._subset[1]
+        limit = self.limit()
+        if self._subset[:2] != (n, limit):
+            self._subset = (n, limit, subset(n, limit))
+        idx = self._subset[2]
         if idx is not None:
             xyz, rgb = xyz[idx], rgb[idx]
         pts = cloud_points(xyz, octree_coords)
@@ -368,6 +382,45 @@ class Scene:
         self._replace("cloud", cloud_mesh(pts, rgb), scalars="rgb", rgb=True,
                       point_size=self.settings.point_size, lighting=False,
                       show_scalar_bar=False)
+
+    def limit(self):
+        """Points drawn at most now: the adaptive level of detail within the cap (0: all)."""
+        if self._full or not self.lod:
+            return self.max_points
+        return min(self.lod, self.max_points) if self.max_points else self.lod
+
+    def subsampled(self):
+        """True when the cloud shown is a subset of what full detail would draw."""
+        if self.kind != "cloud" or self._cloud is None:
+            return False
+        n = len(self._cloud[0])
+        full = min(n, self.max_points) if self.max_points else n
+        return self.shown_points < full
+
+    def full_detail(self):
+        """Redraw the last cloud with every point (up to the cap); True if that changed it."""
+        if not self.subsampled():
+            return False
+        self._full = True
+        try:
+            self.show_cloud(*self._cloud)
+        finally:
+            self._full = False
+        return True
+
+    def adapt(self, seconds):
+        """Take the time a live redraw of the cloud took; size the next subset to the budget."""
+        if not self.budget or self.kind != "cloud" or not self.shown_points:
+            return
+        ratio = self.budget / max(seconds, 1e-6)
+        if 0.85 <= ratio <= 1.15:
+            return
+        drawn = self.shown_points
+        if ratio > 1 and drawn < self.lod:
+            return                  # the whole cloud is drawn already: nothing to gain
+        lod = int(drawn * min(max(ratio, 0.5), 1.25))
+        cap = self.max_points or 10 ** 9
+        self.lod = int(min(max(lod, MIN_POINTS), cap))
 
     def show_bins(self, bins, colours=None, size=None):
         """Draw bins as boxes (the octree view); colours: code -> rgb (octree settings)."""
