@@ -103,3 +103,12 @@ def test_bad_cloud_arrays_change_nothing(register):
         with pytest.raises(ValidationError):
             h.write(xyz, rgb)
     assert h.version == v and len(h) == 4
+
+
+def test_the_light_name_check_follows_the_settings_rule():
+    from duplog.register import paths
+    from duplog import settings
+    assert paths._NAME_RE.pattern == settings.NAME_RE.pattern
+    assert paths.check_name("p1") == "p1"
+    with pytest.raises(ValidationError, match="invalid register name"):
+        paths.check_name("9x", "register")

@@ -13,27 +13,26 @@ request); data are read and written in shared memory directly (shm.py), so a
 Kept free of numpy at import time: the string path (tools/str) never loads it.
 """
 
-import json
-import os
 import socket
-from dataclasses import dataclass
+from collections import namedtuple
 
 from ..errors import (NoRegisterError, RegisterError, TornWriteError, ValidationError,
                       WrongTypeError)
-from ..settings import SETTINGS_TYPES, check_name
 from . import protocol
-from .paths import RegisterPaths, article
+from .paths import RegisterPaths, article, check_name
 from .shm import POINT_BYTES, TYPES, Structure
 
 
-@dataclass(frozen=True)
-class StructureInfo:
-    """One line of ``Register.list()``: size is points (clouds) or bytes (others)."""
+class StructureInfo(namedtuple("StructureInfo", "name type size version")):
+    """One line of ``Register.list()``: size is points (clouds) or bytes (others).
 
-    name: str
-    type: str
-    size: int
-    version: int
+    A named tuple rather than a dataclass: tools/str must start fast.
+    """
+
+    __slots__ = ()
+
+
+SETTINGS_KINDS = ("capture", "octree", "visualization")
 
 
 def no_register_message(register):
@@ -103,7 +102,7 @@ class Register:
         """A handle on structure ``name``; ``type`` checks it (WrongTypeError)."""
         real = self.type_of(name)
         if type is not None and type != real:
-            if type == "settings" and real in SETTINGS_TYPES:
+            if type == "settings" and real in SETTINGS_KINDS:
                 pass
             elif type == "settings":
                 raise WrongTypeError(
@@ -327,6 +326,7 @@ class SettingsHandle(Handle):
 
     def __init__(self, structure):
         super().__init__(structure)
+        from ..settings import SETTINGS_TYPES
         self.record_type = SETTINGS_TYPES[structure.type]
         self._cache = (None, None)
 
@@ -344,6 +344,7 @@ class SettingsHandle(Handle):
         return rec
 
     def _decode(self, main):
+        import json
         try:
             d = json.loads(main)
             d.pop("type", None)

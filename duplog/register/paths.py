@@ -21,10 +21,23 @@ Kept free of numpy: light tools import this.
 """
 
 import os
+import re
 import stat
 
 from ..errors import RegisterError
-from ..settings import check_name
+# The rule of duplog.settings.check_name (letters, digits, underscore, <= 31,
+# not starting with a digit), checked here without importing duplog.settings
+# (dataclasses and all: a fifth of a light tool's start-up).  A test keeps the
+# two patterns equal; errors come from the canonical function.
+_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,30}$")
+
+
+def check_name(name, what="structure"):
+    """Validate a structure or register name (see duplog.settings.check_name)."""
+    if isinstance(name, str) and _NAME_RE.match(name):
+        return name
+    from ..settings import check_name as canonical
+    return canonical(name, what)
 
 SHM_DIR = "/dev/shm"
 DEFAULT_REGISTER = "default"

@@ -45,7 +45,6 @@ power loss leaves a torn structure.
 import mmap
 import os
 import signal
-import threading
 import time
 
 import posix_ipc
@@ -401,9 +400,8 @@ class Structure:
         ``keep(old_mm, new_mm)``, if given, is called on growth before
         ``fill`` (for appends, which keep what was there).
         """
-        if threading.current_thread() is not threading.main_thread():
-            return self._write(nbytes, fill, count, count2, keep)  # only main sets handlers
-        # Not a signal mask: numpy's threads would take a process signal the
+        # Only the main thread may set handlers (elsewhere signal.signal raises
+        # ValueError and nothing is held back).  Not a signal mask: numpy's threads would take a process signal the
         # main thread blocks, and its default action would kill us mid-write.
         pending = []
         saved = {}
