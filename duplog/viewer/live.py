@@ -230,6 +230,8 @@ class Viewer:
                     self.scene.clear()
                     self._problem(str(exc))
             self.scene.apply(rec)
+            if rec.structure != self.record.structure:
+                self.scene.plotter.title = f"dvis {self.name}: {rec.structure}"
             self.record = rec
             changed = True
         if self.target is not None and self.target.version != self.target_version:
