@@ -92,3 +92,12 @@ def test_calibrate_tool(register, run_tool):
         out = run_tool("calibrate", *args)
         assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, (args, out.stderr)
     assert register.settings("f1").read() == before
+
+
+def test_roll_is_reported():
+    """A Kinect leaning sideways: step I's R cannot express it, calibrate says how much."""
+    (xyz, rgb), _ = sim_calibration("clean")
+    a = np.radians(2.0)
+    turn = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    cal = calibrate_full((xyz @ turn.T).astype(np.float32), rgb)
+    assert 1.5 < abs(cal.roll) < 2.5
