@@ -362,3 +362,21 @@ def test_a_still_cloud_is_redrawn_at_full_detail(register, viewer_mod, monkeypat
         assert not v.poll()
     finally:
         v.close()
+
+
+def test_a_window_on_x_draws_the_assembly(xvfb):
+    """The interactive path: a real X window (under Xvfb) shows the bricks where they stand."""
+    assert backend.choose(False) == "x"
+    from duplog.settings import VisualizationSettings
+    from duplog.viewer import scene
+    s = scene.Scene(VisualizationSettings(width=320, height=240), offscreen=False)
+    try:
+        assert s.plotter.ren_win.GetClassName() == "vtkXOpenGLRenderWindow"
+        s.show_blocks(parse_blocks("d22(-3,-3,0,r). d42(1,1,0,b)."))
+        s.plotter.show(auto_close=False, interactive_update=True)
+        img = s.image()
+        for x, z, c in [(-2.0, -2.0, "r"), (2.5, 2.0, "b")]:
+            (col, row), = s.project([(x * DX, 2 * DY, z * DZ)])
+            assert classify(patch(img, col, row), scene.BRICK_RGB) == c
+    finally:
+        s.close()
