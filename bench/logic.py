@@ -1,0 +1,234 @@
+"""Steps III and IV: warm and cold times, scaling, and a straightforward baseline.
+
+    .venv/bin/python bench/logic.py            # about a minute or two
+    .venv/bin/python bench/logic.py --quick    # fewer repetitions, no 100-block scene
+
+Scenes are seeded assemblies of duplog.generate; their bins are the visible
+surface (bins with a face open sideways or up), as a scan sees them.
+
+* warm: steps III and IV in one process, KBs loaded, every query grounded
+  (the answer memo cleared before each run); median of runs.  Also the memo-hot
+  repeat (the same scan again).
+* cold: the whole pipe through the tools, form | probfilter III | form |
+  probfilter IV, four processes; median of runs.  ProbLog's import time is
+  measured separately.
+* scaling: 1 to 9 blocks of set D; 25, 50, 100 blocks with SR1 lifted and the
+  grid widened (kb/domain_open.pl).
+* baseline: the straightforward encoding, the whole scene as one ProbLog
+  program (rules computing all geometry from the bins, no split, no static
+  facts), parsed, grounded and solved at once with ProbLog's own MaxSAT route
+  (CNF, bundled maxsatz) with problog_max weights.
+"""
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from duplog.generate import generate  # noqa: E402
+from duplog.logic import assembly_grouping, block_grouping, knowledge_base  # noqa: E402
+from duplog.logic.engine import KB_DIR  # noqa: E402
+from duplog.representation import Bin, Block, format_facts, occupied_bins  # noqa: E402
+
+NINE_SEED = 1
+OPEN_DOMAIN = os.path.join(KB_DIR, "domain_open.pl")
+
+
+def visible_bins(blocks):
+    occ = occupied_bins(blocks)
+    return sorted(Bin(x, z, y, c) for (x, z, y), c in occ.items()
+                  if any(n not in occ for n in ((x + 1, z, y), (x - 1, z, y), (x, z + 1, y),
+                                                (x, z - 1, y), (x, z, y + 1))))
+
+
+def median_ms(f, runs):
+    ts = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        f()
+        ts.append((time.perf_counter() - t) * 1e3)
+    return statistics.median(ts)
+
+
+def steps(kb3, kb4, bins, memo=False):
+    if not memo:
+        kb3.clear_memo()
+        kb4.clear_memo()
+    blocks, _ = block_grouping.run(kb3, bins)
+    assembly, _ = assembly_grouping.run(kb4, blocks)
+    return blocks, assembly
+
+
+# --- the baseline -----------------------------------------------------------------
+
+BASELINE_III = r"""
+param(p_block, 0.95). param(p_fn, 0.2). param(p_fp, 0.02).
+colbin(X, Z, L, C) :- bin(X, Z, Y, C), L is Y // 2.
+column(X, Z, L, C, 2) :- colbin(X, Z, L, C), Y0 is 2 * L, Y1 is Y0 + 1, bin(X, Z, Y0, C), bin(X, Z, Y1, C).
+column(X, Z, L, C, 1) :- colbin(X, Z, L, C), Y0 is 2 * L, Y1 is Y0 + 1, bin(X, Z, Y0, C), \+ bin(X, Z, Y1, C).
+column(X, Z, L, C, 1) :- colbin(X, Z, L, C), Y0 is 2 * L, Y1 is Y0 + 1, bin(X, Z, Y1, C), \+ bin(X, Z, Y0, C).
+count(X, Z, L, C, N) :- column(X, Z, L, C, N).
+count(X, Z, L, C, 0) :- \+ column(X, Z, L, C, _).
+offset(0, 0). offset(1, 0). offset(0, 1). offset(1, 1).
+window(QX, QZ, L, C) :- column(X, Z, L, C, _), offset(DX, DZ), QX is X - DX, QZ is Z - DZ.
+held(QX, QZ, L, C, N) :- X1 is QX + 1, Z1 is QZ + 1, count(QX, QZ, L, C, A), count(X1, QZ, L, C, B),
+    count(QX, Z1, L, C, D), count(X1, Z1, L, C, E), N is A + B + D + E.
+candidate(QX, QZ, L, C, N) :- window(QX, QZ, L, C), held(QX, QZ, L, C, N),
+    grid_bound(B), QX >= -B, QZ >= -B, QX + 2 =< B, QZ + 2 =< B.
+P :: block(QX, QZ, L, C) :- candidate(QX, QZ, L, C, N), param(p_block, PB), param(p_fn, PF), P is PB * PF ** (8 - N).
+P :: noise(X, Z, L, C) :- column(X, Z, L, C, N), param(p_fp, PN), P is PN ** N.
+covered(X, Z, L, C) :- offset(DX, DZ), QX is X - DX, QZ is Z - DZ, block(QX, QZ, L, C).
+explained(X, Z, L, C) :- noise(X, Z, L, C).
+explained(X, Z, L, C) :- covered(X, Z, L, C).
+unexplained :- column(X, Z, L, C, _), \+ explained(X, Z, L, C).
+near(DX, DZ) :- between(-1, 1, DX), between(-1, 1, DZ), b(DX, DZ) \= b(0, 0).
+overlapping :- block(X1, Z1, L, C1), near(DX, DZ), X2 is X1 + DX, Z2 is Z1 + DZ,
+    block(X2, Z2, L, C2), b(X1, Z1, C1) @< b(X2, Z2, C2).
+grouping :- \+ unexplained, \+ overlapping.
+"""
+
+BASELINE_IV_GEOMETRY = r"""
+gap(K, X, Z, L, C) :- tile(K, DX, DZ), X2 is X + DX, Z2 is Z + DZ, \+ cube(X2, Z2, L, C).
+fits(K, X, Z, L, C) :- cube(X, Z, L, C), kind(K, _, _, _), \+ gap(K, X, Z, L, C).
+part(K, X, Z, L, C, PX, PZ) :- fits(K, X, Z, L, C), tile(K, DX, DZ), PX is X + DX, PZ is Z + DZ.
+rests_on(X, Z, L, X2, Z2) :- cube(X, Z, L, _), L > 0, L1 is L - 1, cube(X2, Z2, L1, _),
+    abs(X - X2) < 2, abs(Z - Z2) < 2.
+clash(X1, Z1, X2, Z2, L) :- cube(X1, Z1, L, C1), cube(X2, Z2, L, C2), b(X1, Z1, C1) @< b(X2, Z2, C2),
+    abs(X1 - X2) < 2, abs(Z1 - Z2) < 2.
+"""
+
+
+def baseline_solve(program_text, goal, maxsatz_timeout=None):
+    """Parse, ground and solve one whole program; the true facts of the best explanation.
+
+    Solved by RC2 (our solver, so that the comparison is of the encodings);
+    with ``maxsatz_timeout`` also by ProbLog's own route (CNF in DIMACS, the
+    bundled maxsatz), whose time is recorded in TIMES (None: timed out).
+    """
+    from problog.cnf_formula import CNF
+    from problog.constraint import TrueConstraint
+    from problog.engine import DefaultEngine
+    from problog.evaluator import SemiringLogProbability
+    from problog.formula import LogicDAG, LogicFormula
+    from problog.logic import Term
+    from problog.program import PrologString
+
+    from duplog.logic.engine import _best_explanations
+
+    engine = DefaultEngine(unknown=DefaultEngine.UNKNOWN_FAIL)
+    db = engine.prepare(PrologString(program_text))
+    lf = engine.ground(db, Term(goal), target=LogicFormula(), label="query")
+    dag = LogicDAG.create_from(lf)
+    q = [i for _, i, _ in dag.labeled()][0]
+    best = _best_explanations(dag, q, 1)[0]
+    if maxsatz_timeout:
+        class ExplanationWeights(SemiringLogProbability):
+            def neg_value(self, a, key=None):
+                return self.one()
+        cnf = CNF.create_from(dag)
+        cnf.add_constraint(TrueConstraint(q))
+        path = "/tmp/duplog_bench_logic.wcnf"
+        with open(path, "w") as f:
+            f.write(cnf.to_dimacs(weighted=int, semiring=ExplanationWeights()))
+        from problog import root_path
+        exe = root_path("problog", "bin", "linux", "maxsatz")
+        t = time.perf_counter()
+        try:
+            subprocess.run([exe, path], capture_output=True, timeout=maxsatz_timeout, check=False)
+            TIMES.append((time.perf_counter() - t) * 1e3)
+        except subprocess.TimeoutExpired:
+            TIMES.append(None)
+    return [(f, a) for f, a in best.facts]
+
+
+TIMES = []
+
+
+def baseline(bins, blocks, maxsatz_timeout=None):
+    """Steps III and IV the straightforward way; returns (d22 blocks, assembly)."""
+    domain = open(os.path.join(KB_DIR, "domain.pl")).read()
+    facts3 = "".join(f"bin({b.x},{b.z},{b.y},{b.c}).\n" for b in bins)
+    found = baseline_solve(domain + BASELINE_III + facts3, "grouping", maxsatz_timeout)
+    d22 = sorted(Block("d22", *args) for f, args in found if f == "block")
+    kb4 = open(os.path.join(KB_DIR, "assembly_grouping.pl")).read().replace("static(kind_probability, 2).", "")
+    facts4 = "".join(f"cube({b.x},{b.z},{b.y},{b.c}).\n" for b in d22)
+    chosen = baseline_solve(domain + kb4 + BASELINE_IV_GEOMETRY + facts4, "assembly", maxsatz_timeout)
+    assembly = sorted(Block(*args) for f, args in chosen if f == "block")
+    return d22, assembly
+
+
+# --- the runs ------------------------------------------------------------------------
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    runs = 3 if a.quick else 7
+
+    kb3 = knowledge_base("block_grouping.pl")
+    kb4 = knowledge_base("assembly_grouping.pl")
+    nine = generate(9, seed=NINE_SEED)
+    bins = visible_bins(nine)
+    blocks, assembly = steps(kb3, kb4, bins)
+    print(f"nine-block assembly (seed {NINE_SEED}): {len(bins)} visible bins -> {len(blocks)} 2x2 blocks"
+          f" -> {len(assembly)} blocks, round trip {'ok' if sorted(assembly) == sorted(nine) else 'DIFFERS'}")
+
+    t3 = median_ms(lambda: (kb3.clear_memo(), block_grouping.run(kb3, bins)), runs)
+    t4 = median_ms(lambda: (kb4.clear_memo(), assembly_grouping.run(kb4, blocks)), runs)
+    warm = median_ms(lambda: steps(kb3, kb4, bins), runs)
+    hot = median_ms(lambda: steps(kb3, kb4, bins, memo=True), runs)
+    print(f"warm, every query grounded: step III {t3:.0f} ms, step IV {t4:.0f} ms, both {warm:.0f} ms (goal < 150)")
+    print(f"warm, the same scan again (answer memo): {hot:.1f} ms")
+
+    bare = median_ms(lambda: subprocess.run([sys.executable, "-c", "pass"], check=True), 3)
+    imp = median_ms(lambda: subprocess.run(
+        [sys.executable, "-c", "import problog.engine, problog.program, problog.formula"], check=True), 3)
+    load = median_ms(lambda: subprocess.run(
+        [sys.executable, "-c", "import sys; sys.path.insert(0, %r); from duplog.logic.engine import KnowledgeBase;"
+         " KnowledgeBase(%r)" % (ROOT, os.path.join(KB_DIR, "block_grouping.pl"))], check=True), 3)
+    tmp = "/tmp/duplog_bench_logic_bins.txt"
+    with open(tmp, "w") as f:
+        f.write(format_facts(bins))
+    t = lambda n: os.path.join(ROOT, "tools", n)  # noqa: E731
+    pipe = (f"{t('form')} < {tmp} | {t('probfilter')} {KB_DIR}/block_grouping.pl | {t('form')} |"
+            f" {t('probfilter')} {KB_DIR}/assembly_grouping.pl > /dev/null")
+    cold = median_ms(lambda: subprocess.run(["bash", "-o", "pipefail", "-c", pipe], check=True), 3)
+    print(f"python start {bare:.0f} ms; ProbLog import {imp - bare:.0f} ms; python + ProbLog + one KB loaded {load:.0f} ms")
+    print(f"cold pipe form | probfilter III | form | probfilter IV: {cold:.0f} ms (goal < 1000)")
+
+    print("scaling, set D (blocks: ms for III + IV, ms per block):")
+    for k in range(1, 10):
+        scene = generate(k, seed=100 + k)
+        sb = visible_bins(scene)
+        ms = median_ms(lambda: steps(kb3, kb4, sb), max(1, runs // 2))
+        print(f"  {k:3d}: {ms:6.0f} ms  {ms / k:5.1f} ms/block")
+    print("scaling, SR1 lifted, grid n = 20 (kb/domain_open.pl):")
+    kb3o = knowledge_base("block_grouping.pl", domain=OPEN_DOMAIN)
+    kb4o = knowledge_base("assembly_grouping.pl", domain=OPEN_DOMAIN)
+    big = {(b, c): 1000 for b in ("2x2", "2x4") for c in "rgby"}
+    for k in ((25, 50) if a.quick else (25, 50, 100)):
+        scene = generate(k, seed=200 + k, n=20, block_set=big)
+        sb = visible_bins(scene)
+        got = {}
+        ms = median_ms(lambda: got.setdefault("a", steps(kb3o, kb4o, sb)), 1)
+        ok = sorted(got["a"][1]) == sorted(scene)
+        print(f"  {k:3d}: {ms:6.0f} ms  {ms / k:5.1f} ms/block  ({len(sb)} bins, round trip {'ok' if ok else 'differs'})")
+
+    base_got = {}
+    tb = median_ms(lambda: base_got.setdefault("r", baseline(bins, blocks)), 1 if a.quick else 2)
+    same = base_got["r"][1] == sorted(assembly)
+    print(f"baseline, whole scene as one ProbLog program (RC2): {tb:.0f} ms (same assembly: {same});"
+          f" ratio {tb / warm:.1f}x (goal 30x)")
+    TIMES.clear()
+    baseline(bins, blocks, maxsatz_timeout=20)
+    shown = ", ".join("> 20000 ms (killed)" if v is None else f"{v:.0f} ms" for v in TIMES)
+    print(f"baseline solved with ProbLog's bundled maxsatz instead, solver time for III, IV: {shown}")
+
+
+if __name__ == "__main__":
+    main()
