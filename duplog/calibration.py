@@ -119,8 +119,11 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
         raise CalibrationError(f"the table plane gives a tilt of {tilt:.1f} deg: is the Kinect level?")
     r = tilt_rotation(tilt)
     q = xyz @ r.T                                    # levelled, camera at the origin
+    # Heights above the table plane itself (so that a leaning camera still
+    # finds the brick), and levelled heights (for the origin).
+    h = xyz @ n + d
     table_y = float(np.median(q[inl, 1]))
-    h = q[:, 1] - table_y                            # height above the table, mm
+    hy = q[:, 1] - table_y
 
     # The brick: points well above the table, the biggest clump of them.
     high = (h > 8.0) & (h < BRICK_HEIGHT + 8.0)
@@ -140,11 +143,11 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
     around = (r_xz > 0.9 * BRICK_SIDE) & (r_xz < 2.5 * BRICK_SIDE)
     surface = 0.0
     for half in (6.0, 4.0):
-        sel = around & (np.abs(h - surface) < half)
+        sel = around & (np.abs(hy - surface) < half)
         if sel.sum() > 100:
-            surface = float(np.median(h[sel]))
+            surface = float(np.median(hy[sel]))
     plate = surface if surface > 0.5 else 0.0
-    top_h = surface + BRICK_HEIGHT
+    top_h = float(np.median(h[sel])) + BRICK_HEIGHT if sel.sum() > 100 else BRICK_HEIGHT
 
     hb = h[high][near]
     top = hp[np.abs(hb - top_h) < 1.5]
@@ -155,7 +158,7 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
     x0, x1 = np.percentile(top[:, 0], [0.5, 99.5])
     xc = 0.5 * (x0 + x1)
     # Front face: below the top face, within the brick's x-extent, the nearest points.
-    front = (hb > surface + 4.0) & (hb < top_h - 4.0) & (np.abs(hp[:, 0] - xc) < 0.35 * BRICK_SIDE)
+    front = (hb > top_h - BRICK_HEIGHT + 4.0) & (hb < top_h - 4.0) & (np.abs(hp[:, 0] - xc) < 0.35 * BRICK_SIDE)
     fz = hp[front, 2]
     if len(fz) < 20:
         raise CalibrationError("the reference brick's front face is not seen: turn it to face the Kinect")
@@ -164,11 +167,12 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
 
     bx, bz = brick
     model_centre = np.array([(bx + 1) * DX, 0.0, (bz + 1) * DZ])
-    origin_q = np.array([xc, table_y + surface, zc]) - model_centre
+    surface_y = table_y + surface
+    origin_q = np.array([xc, surface_y, zc]) - model_centre
     o = -(r.T @ origin_q) + np.array([0.0, 0.0, DEFAULT_PUSH])
     cap = capture.with_changes(tilt=round(tilt, 3), ox=round(float(o[0]), 2),
                                oy=round(float(o[1]), 2), oz=round(float(o[2]), 2))
-    return Calibration(cap, roll, float(-(table_y + surface)), int(inl.sum()), int(len(hp)), plate)
+    return Calibration(cap, roll, float(-surface_y), int(inl.sum()), int(len(hp)), plate)
 
 
 def calibrate(xyz, rgb, capture=None, brick=DEFAULT_BRICK):
