@@ -112,3 +112,18 @@ def test_the_light_name_check_follows_the_settings_rule():
     assert paths.check_name("p1") == "p1"
     with pytest.raises(ValidationError, match="invalid register name"):
         paths.check_name("9x", "register")
+
+
+def test_the_daemon_answers_garbage_with_errors_and_keeps_serving(register):
+    import socket
+    for junk in (b"\x80\x04\x95pickle?\n", b"CREATE\n", b"CREATE a b c\n", b"REMOVE nothing\n",
+                 b"FROB x\n", b"x" * 70000 + b"\n", b"\n"):
+        s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        s.connect(register.paths.socket)
+        s.sendall(junk)
+        s.shutdown(socket.SHUT_WR)
+        answer = s.makefile("rb").read()
+        s.close()
+        assert answer.startswith(b"ERR ") or answer == b"", (junk[:20], answer)
+    register.create("s1", "string")
+    assert register.names() == ["s1"]
