@@ -114,7 +114,7 @@ def test_visualization_settings_changes_redraw(register, viewer_mod, run_tool):
         assert "cubes" in v.scene.helpers() and tuple(v.scene.image()[1, 1]) == (0, 0, 0)
         assert run_tool("vis", "v1", "--set", "structure=s2").returncode == 0
         assert v.poll() and v.scene.kind == "blocks"
-        (c, r), = v.scene.project([(DX, 2 * DY, DZ)])
+        (c, r), = v.scene.project([(0.5 * DX, 2 * DY, 0.5 * DZ)])
         assert classify(patch(v.scene.image(), c, r), scene.BRICK_RGB) == "g"
         v.mark_running()
         assert run_tool("vis", "-s", "v1").returncode == 0

@@ -329,7 +329,7 @@ class Scene:
             # From the front, above the Kinect's default set-up, close enough
             # that the grid (2n bins wide) and a few layers fill the window.
             t = math.radians(VIEW_ELEVATION)
-            target = (0.0, 25.0, 0.0)
+            target = (0.0, 5.0, 0.0)
             cam.focal_point = target
             cam.position = (0.0, target[1] + VIEW_DISTANCE * math.sin(t),
                             VIEW_DISTANCE * math.cos(t))
