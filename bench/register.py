@@ -9,7 +9,7 @@ Starts a register of its own (bench<pid>), and measures, in one run:
    their sum, against a plain numpy copy of the same arrays (the baseline;
    also measured inside the reading process, on the arrays it just read);
 2. from a write in this process to a reader waiting in another (h.wait):
-   median latency;
+   median latency, writes 2 to 10 ms apart, and a few after 1.2 s of quiet;
 3. the start-up of ``tools/str --get s1`` (median of whole runs), against a
    bare ``python -c pass`` of the same interpreter.
 
@@ -108,9 +108,14 @@ def bench_latency(reg, reps):
         time.sleep(float(rng.uniform(0.002, 0.01)))  # the reader is asleep in wait()
         h.write(repr(time.monotonic()))
         lat.append(float(reader.stdout.readline()))
+    idle = []
+    for _ in range(5):  # a viewer that has waited a while polls every 2 ms
+        time.sleep(1.2)
+        h.write(repr(time.monotonic()))
+        idle.append(float(reader.stdout.readline()))
     h.write("end")
     reader.wait(timeout=30)
-    return lat
+    return lat, idle
 
 
 def bench_startup(reg, reps):
@@ -138,7 +143,7 @@ def main():
     reg, _ = admin.start(name)
     try:
         copies, writes, reads, reader_copies = bench_cloud(reg, a.reps)
-        lat = bench_latency(reg, 10 * a.reps)
+        lat, idle = bench_latency(reg, 10 * a.reps)
         tool_times, bare = bench_startup(reg, a.reps)
     finally:
         admin.stop(name)
@@ -154,6 +159,7 @@ def main():
     lm = median_ms(lat)
     print(f"write -> waiting reader latency, {len(lat)} runs: median {lm:.3f} ms, "
           f"90th percentile {1000 * sorted(lat)[int(0.9 * len(lat))]:.3f} ms   (goal: < 5 ms)")
+    print(f"  after 1.2 s of quiet, {len(idle)} runs: median {median_ms(idle):.3f} ms")
     t, b = median_ms(tool_times), median_ms(bare)
     print(f"tools/str --get s1 start-up, {a.reps} runs: median {t:.1f} ms; bare python -c pass "
           f"{b:.1f} ms ({t / b:.2f} x)   (goal: < 150 ms)")

@@ -245,15 +245,16 @@ class Structure:
     def wait(self, version, timeout=None):
         """Block until the version differs from ``version``; return the new one.
 
-        Polls the header word with sleeps growing from 0.1 to 1 ms (a change
-        is seen within about a millisecond; an idle waiter costs about a
-        thousand cheap wake-ups a second).  A write in progress is waited
+        Polls the header word with sleeps growing from 0.1 to 1 ms, and to
+        2 ms after a second without change (a change is seen within one or
+        two milliseconds; an idle waiter costs about 1 % of a core).  A write in progress is waited
         out, so the version returned is that of a complete write (or the odd
         version of a torn one, which read() then reports).  ``timeout`` (s)
         returns the unchanged version when it runs out.
         """
         words = self.header.words
-        deadline = None if timeout is None else time.monotonic() + timeout
+        started = time.monotonic()
+        deadline = None if timeout is None else started + timeout
         pause = 0.0001
         while True:
             v = words[W_VERSION]
@@ -266,10 +267,12 @@ class Structure:
                     if v is None:  # timed out while a live writer is at work
                         return version
                 return v
-            if deadline is not None and time.monotonic() >= deadline:
+            now = time.monotonic()
+            if deadline is not None and now >= deadline:
                 return v
             time.sleep(pause)
-            pause = min(pause * 1.5, 0.001)
+            # After a second of quiet, 2 ms (an idle viewer costs about 1 % of a core).
+            pause = min(pause * 1.5, 0.001 if now - started < 1.0 else 0.002)
 
     # -- data --------------------------------------------------------------------
     def _map(self, gen):
