@@ -130,15 +130,19 @@ class Daemon:
                 raise StructureExistsError(
                     f"structure {name!r} exists already (a {self.structures[name][0]}): "
                     f"remove it first (tools/datalab --remove {name})")
-            header = init_structure(self.paths, name, type_)
-            if type_ in SETTINGS_TYPES:
-                from .client import SettingsHandle
-                from .shm import Structure
-                s = Structure(self.paths, name, type_)
-                try:
-                    SettingsHandle(s).write(SETTINGS_TYPES[type_]())
-                finally:
-                    s.close()
+            try:
+                header = init_structure(self.paths, name, type_)
+                if type_ in SETTINGS_TYPES:
+                    from .client import SettingsHandle
+                    from .shm import Structure
+                    s = Structure(self.paths, name, type_)
+                    try:
+                        SettingsHandle(s).write(SETTINGS_TYPES[type_]())
+                    finally:
+                        s.close()
+            except BaseException:
+                destroy_structure(self.paths, name, timeout=0)  # nothing half-made stays
+                raise
             self.structures[name] = (type_, header)
         return ()
 
