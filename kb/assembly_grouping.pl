@@ -26,6 +26,8 @@
 %                                with lowest bin (X, Z) in layer L (constraints v, vi:
 %                                CR2, CR3; the tiles are the tile/3 facts of the domain)
 %   part(K, X, Z, L, C, PX, PZ). that block is made of the 2x2 block at (PX, PZ, L)
+%   shares(K1, X1, Z1, C1, K2, X2, Z2, C2, L).  two such candidate blocks of layer L
+%                                share a 2x2 block of R (first before second)
 %   rests_on(X, Z, L, X2, Z2).   cube (X2, Z2, L-1) lies under part of cube (X, Z, L)
 %   clash(X1, Z1, X2, Z2, L).    two cubes of layer L overlap (hand-written input only)
 % The geometry facts are arithmetic on coordinates and the domain's tile/3
@@ -52,7 +54,7 @@ P :: noise(X, Z, L, C) :- cube(X, Z, L, C), param(p_noise, P).
 
 % --- the assembly ----------------------------------------------------------------
 % kept(X, Z, L): the 2x2 block at (X, Z, L) is part of a block of the assembly.
-kept(PX, PZ, L) :- block(K, X, Z, L, C), part(K, X, Z, L, C, PX, PZ).
+kept(PX, PZ, L) :- part(K, X, Z, L, C, PX, PZ), block(K, X, Z, L, C).
 
 % Every 2x2 block of R is explained: part of a block, or noise.
 explained(X, Z, L, C) :- noise(X, Z, L, C).
@@ -62,9 +64,8 @@ unexplained :- cube(X, Z, L, C), \+ explained(X, Z, L, C).
 % ii, CR7: blocks never share bins: no 2x2 block of R is part of two blocks,
 % and of two overlapping 2x2 blocks of R at most one is kept.
 shared :-
-    block(K1, X1, Z1, L, C1), part(K1, X1, Z1, L, C1, PX, PZ),
-    block(K2, X2, Z2, L, C2), b(K1, X1, Z1, C1) @< b(K2, X2, Z2, C2),
-    part(K2, X2, Z2, L, C2, PX, PZ).
+    shares(K1, X1, Z1, C1, K2, X2, Z2, C2, L),
+    block(K1, X1, Z1, L, C1), block(K2, X2, Z2, L, C2).
 clashing :- clash(X1, Z1, X2, Z2, L), kept(X1, Z1, L), kept(X2, Z2, L).
 
 % iii and iv, CR5 and CR6: a kept 2x2 block stands when it is on the ground,

@@ -1,8 +1,9 @@
 % DupLog step III: block grouping (thesis 5.2, algorithm 1, table 5.1).
 %
-% Bins -> 2x2 blocks.  probfilter asks one query per block layer and colour,
-% highest layer first (algorithm 1): "grouping" for the bins D' of that layer
-% and colour, given the blocks R found before.  The answer is problog_max's:
+% Bins -> 2x2 blocks.  Algorithm 1 asks, per block layer and colour,
+% mostLikelyGrouping(D', R): the grouping of the bins D' of that layer and
+% colour given the blocks R found before; here "grouping" answers it for one
+% colour in all layers at once.  The answer is problog_max's:
 % the single most probable explanation, i.e. the set of probabilistic facts
 % below that makes "grouping" true with the largest product of probabilities
 % (facts not used cost nothing).  ProbLog 2 has no problog_max; probfilter
@@ -19,19 +20,20 @@
 %   N = 6: 0.038    vs 6.4e-11      N = 1: 1.2e-5  vs 0.02
 %
 % The data of a query (added by probfilter from the query's bins, never
-% written here; coordinates in bins, see duplog/logic/block_grouping.py):
-%   group(L, C).         the query is for block layer L (bins y = 2L, 2L+1), colour C
-%   column(X, Z, N).     column (X, Z) of the layer holds N (1 or 2) bins of D'
-%   window(X, Z, N, T).  the 2x2x2 window with lowest bin (X, Z, 2L) holds N bins
-%                        of D'; T of its four columns are taken by blocks of R
-%   covers(QX, QZ, X, Z).  window (QX, QZ) contains column (X, Z)
-%   overlap(X1, Z1, X2, Z2).  two windows share a column (first before second)
-% A query holds one cluster of D': Python splits D' where no window can reach
-% from one part to the other (columns more than two apart), as algorithm 1
-% splits by layer and colour.
+% written here; coordinates in bins, see duplog/logic/block_grouping.py).
+% One query answers algorithm 1's mostLikelyGrouping(D', R) for one colour C
+% in every block layer L that has bins of it (layers are independent: no
+% block reaches across two), after the colours before C:
+%   group(L, C).              the query holds D' of block layer L (bins y = 2L, 2L+1), colour C
+%   column(X, Z, L, N).       column (X, Z) of layer L holds N (1 or 2) bins of D'
+%   window(X, Z, L, N, T).    the 2x2x2 window with lowest bin (X, Z, 2L) holds N bins
+%                             of D'; T of its four columns are taken by blocks of R
+%   covers(QX, QZ, X, Z, L).  window (QX, QZ) contains column (X, Z)
+%   overlap(X1, Z1, X2, Z2, L).  two windows share a column (first before second)
 % The geometry facts are arithmetic on coordinates, done in Python: ProbLog's
 % grounder spends about 0.1 ms per call, and the same arithmetic as rules made
-% a one-block query seven times slower.
+% a one-block query seven times slower.  Which windows are blocks is decided
+% here alone.
 
 % --- parameters (thesis 5.2) -------------------------------------------------
 param(p_block, 0.95).    % a group of bins is a 2x2 Duplo block
@@ -71,29 +73,27 @@ static(inside_range, 2).
 
 % A candidate block: a window inside G, on no column of an earlier block (CR7
 % against R), worth considering.
-candidate(X, Z, N) :- window(X, Z, N, 0), worth(N), inside(X, Z).
+candidate(X, Z, L, N) :- window(X, Z, L, N, 0), worth(N), inside(X, Z).
 
 % --- probabilistic facts ---------------------------------------------------------
 % block(X, Z, L, C): the window with lowest bin (X, Z) of layer L is a 2x2 block
 % of colour C; each of its 8 - N missing bins is a false negative.
-P :: block(X, Z, L, C) :- group(L, C), candidate(X, Z, N), block_probability(N, P).
+P :: block(X, Z, L, C) :- group(L, C), candidate(X, Z, L, N), block_probability(N, P).
 
 % noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
 % (A block fills whole columns of its layer, so a column's bins are either all
 % part of one block or all noise.)
-P :: noise(X, Z, L, C) :- group(L, C), column(X, Z, N), noise_probability(N, P).
+P :: noise(X, Z, L, C) :- group(L, C), column(X, Z, L, N), noise_probability(N, P).
 
 % --- the grouping ------------------------------------------------------------------
-% Every bin of D' is explained: part of a block, or noise.  (The rules call
-% block/4 with its position open, so that ProbLog grounds the candidates once.)
-covered(X, Z) :- group(L, C), block(QX, QZ, L, C), covers(QX, QZ, X, Z).
-explained(X, Z) :- group(L, C), noise(X, Z, L, C).
-explained(X, Z) :- covered(X, Z).
-unexplained :- column(X, Z, _), \+ explained(X, Z).
+% Every bin of D' is explained: part of a block, or noise.
+explained(X, Z, L, C) :- noise(X, Z, L, C).
+explained(X, Z, L, C) :- covers(QX, QZ, X, Z, L), block(QX, QZ, L, C).
+unexplained :- group(L, C), column(X, Z, L, _), \+ explained(X, Z, L, C).
 
 % CR7: two blocks never share bins.
 overlapping :-
-    group(L, C), block(X1, Z1, L, C), overlap(X1, Z1, X2, Z2), block(X2, Z2, L, C).
+    group(L, C), overlap(X1, Z1, X2, Z2, L), block(X1, Z1, L, C), block(X2, Z2, L, C).
 
 % The query: mostLikelyGrouping(D', R) of algorithm 1.
 grouping :- \+ unexplained, \+ overlapping.

@@ -102,7 +102,7 @@ def test_explanation_agrees_with_problog_maxsat_route():
     kb = kb3()
     for n in (3, 6, 8):
         bins = [Bin(x, z, y, "g") for (x, z, y) in CUBE[:n]] + [Bin(4, 4, 0, "g")]
-        facts = block_grouping.query_facts(0, "g", bins, (), block_grouping.worth_counts(kb))
+        facts = block_grouping.query_facts("g", [(0, bins)], {}, block_grouping.worth_counts(kb))
         mine = kb._explain("grouping", facts, 1)[0]
         db = kb._db.extend()
         for f, a in facts:

@@ -38,12 +38,22 @@ def query_facts(blocks, tiles=None):
                 f"{b.fact()}: step IV groups 2x2 blocks: give the block representation (d22 facts)")
     facts = [("cube", (b.x, b.z, b.y, b.c)) for b in cubes]
     have = {(b.x, b.z, b.y, b.c) for b in cubes}
+    owners = {}  # (px, pz, layer) -> candidate blocks made of that 2x2 block
     for b in cubes:
         for kind, offsets in sorted((tiles or {}).items()):
             parts = [(b.x + dx, b.z + dz) for dx, dz in sorted(offsets)]
             if all((px, pz, b.y, b.c) in have for px, pz in parts):
                 facts.append(("fits", (kind, b.x, b.z, b.y, b.c)))
                 facts += [("part", (kind, b.x, b.z, b.y, b.c, px, pz)) for px, pz in parts]
+                for px, pz in parts:
+                    owners.setdefault((px, pz, b.y), []).append((kind, b.x, b.z, b.c))
+    pairs = set()
+    for (px, pz, layer), cands in owners.items():
+        cands = sorted(cands)
+        for i, one in enumerate(cands):
+            for two in cands[i + 1:]:
+                pairs.add(one + two + (layer,))
+    facts += [("shares", p) for p in sorted(pairs)]
     by_layer = {}
     for b in cubes:
         by_layer.setdefault(b.y, []).append(b)

@@ -30,43 +30,21 @@ def layer_queries(bins):
     return [(layer, colour, sorted(parts[(layer, colour)])) for layer, colour in keys]
 
 
-def clusters(bins):
-    """Split bins into parts no 2x2x2 window reaches across: columns more than 2 apart.
-
-    A window spans two columns in x and z, so windows holding bins of two such
-    parts never overlap: the parts are independent queries.  Returns lists of
-    bins, in order of their lowest bin.
-    """
-    cols = {}
-    for b in bins:
-        cols.setdefault((b.x, b.z), []).append(b)
-    seen = set()
-    out = []
-    for start in sorted(cols):
-        if start in seen:
-            continue
-        seen.add(start)
-        stack, part = [start], []
-        while stack:
-            x, z = stack.pop()
-            part += cols[(x, z)]
-            for dx in range(-2, 3):
-                for dz in range(-2, 3):
-                    q = (x + dx, z + dz)
-                    if q in cols and q not in seen:
-                        seen.add(q)
-                        stack.append(q)
-        out.append(sorted(part))
-    return out
-
-
-def query_facts(layer, colour, bins, taken=(), worth=None):
+def query_facts(colour, parts, taken=None, worth=None):
     """The data facts of one grouping query (see the head of kb/block_grouping.pl).
 
-    ``bins``: the bins of D' (this layer and colour); ``taken``: (x, z) columns
-    of this layer occupied by blocks of R; ``worth``: the window bin counts the
-    knowledge base's worth/1 admits (None: every window).  Returns [(functor, args)].
+    ``parts``: [(layer, bins)], the bins D' of colour ``colour`` per block
+    layer; ``taken``: {layer: (x, z) columns occupied by blocks of R};
+    ``worth``: the window bin counts the knowledge base's worth/1 admits
+    (None: every window).  Returns [(functor, args)].
     """
+    facts = []
+    for layer, bins in parts:
+        facts += _layer_facts(layer, colour, bins, (taken or {}).get(layer, ()), worth)
+    return facts
+
+
+def _layer_facts(layer, colour, bins, taken, worth):
     taken = set(taken)
     columns = {}
     for b in bins:
@@ -80,16 +58,20 @@ def query_facts(layer, colour, bins, taken=(), worth=None):
     if worth is not None:
         windows = {q: n for q, n in windows.items() if n in worth}
     facts = [("group", (layer, colour))]
-    facts += [("column", (x, z, n)) for (x, z), n in sorted(columns.items())]
+    facts += [("column", (x, z, layer, n)) for (x, z), n in sorted(columns.items())]
     for (qx, qz), n in sorted(windows.items()):
         cells = [(qx + i, qz + k) for i in (0, 1) for k in (0, 1)]
-        facts.append(("window", (qx, qz, n, sum(c in taken for c in cells))))
-        facts += [("covers", (qx, qz, x, z)) for (x, z) in cells if (x, z) in columns]
-    qs = sorted(windows)
-    for i, (x1, z1) in enumerate(qs):
-        for (x2, z2) in qs[i + 1:]:
-            if abs(x1 - x2) < 2 and abs(z1 - z2) < 2:
-                facts.append(("overlap", (x1, z1, x2, z2)))
+        facts.append(("window", (qx, qz, layer, n, sum(c in taken for c in cells))))
+        facts += [("covers", (qx, qz, x, z, layer)) for (x, z) in cells if (x, z) in columns]
+    near = {}
+    for q in windows:
+        near.setdefault((q[0] // 2, q[1] // 2), []).append(q)
+    for (x1, z1) in sorted(windows):
+        for gx in (x1 // 2 - 1, x1 // 2, x1 // 2 + 1):
+            for gz in (z1 // 2 - 1, z1 // 2, z1 // 2 + 1):
+                for (x2, z2) in near.get((gx, gz), ()):
+                    if (x1, z1) < (x2, z2) and abs(x1 - x2) < 2 and abs(z1 - z2) < 2:
+                        facts.append(("overlap", (x1, z1, x2, z2, layer)))
     return facts
 
 
@@ -111,27 +93,32 @@ def run(kb, bins, k=1):
     """Algorithm 1 with knowledge base ``kb`` (a KnowledgeBase) on a bin representation.
 
     Returns (blocks, steps): the block representation R, and per query
-    (layer, colour, [Explanation]) with up to k explanations, best first.
+    (colour, layers, [Explanation]) with up to k explanations, best first.
     """
     return run_queries(kb, layer_queries(bins), k=k)
 
 
 def run_queries(kb, parts, k=1):
-    """Algorithm 1 over given parts [(layer, colour, bins)], in the order given.
+    """Algorithm 1 over given parts [(layer, colour, bins)].
 
-    Each part is split into independent clusters; the blocks found so far in a
-    layer (R) are the context of the next query of that layer (CR7).
+    Layers are independent (no block spans two), so the parts of one colour
+    are asked together, one query per colour in SR2 order (r, g, b, y): the
+    blocks found for earlier colours in a layer (R) are the context of the
+    later ones (CR7).  Returns (blocks, [(colour, layers, [Explanation])]).
     """
     found = []
     steps = []
     worth = worth_counts(kb)
+    order = {c: i for i, c in enumerate(COLOURS)}
+    by_colour = {}
     for layer, colour, part in parts:
-        taken = ground_columns(found, layer)
-        for cluster in clusters(part):
-            facts = query_facts(layer, colour, cluster, taken, worth)
-            expl = kb.explain(GOAL, facts, k=k)
-            steps.append((layer, colour, expl))
-            if expl:
-                for x, z, l, c in expl[0].with_functor("block"):
-                    found.append(Block("d22", x, z, l, c))
+        by_colour.setdefault(colour, []).append((layer, part))
+    for colour in sorted(by_colour, key=order.get):
+        layer_parts = sorted(by_colour[colour], key=lambda lp: -lp[0])
+        taken = {layer: ground_columns(found, layer) for layer, _ in layer_parts}
+        expl = kb.explain(GOAL, query_facts(colour, layer_parts, taken, worth), k=k)
+        steps.append((colour, [layer for layer, _ in layer_parts], expl))
+        if expl:
+            for x, z, l, c in expl[0].with_functor("block"):
+                found.append(Block("d22", x, z, l, c))
     return sorted(set(found), key=lambda b: (b.y, b.x, b.z, b.c)), steps

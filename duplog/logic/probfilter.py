@@ -68,9 +68,9 @@ def answer(kb_path, queries, domain=None, explain=0):
         parts = [(q.layer, q.colour, q.records) for q in queries]
         blocks, steps = block_grouping.run_queries(kb, parts, k=k)
         total = 1.0
-        for layer, colour, expl in steps:
+        for colour, layers, expl in steps:
             if explain:
-                lines += _explain_lines(f"grouping({layer}, {colour})", expl)
+                lines += _explain_lines(f"grouping of colour {colour}, layers {', '.join(map(str, layers))}", expl)
             total *= expl[0].probability if expl else 0.0
         if explain:
             lines.append(f"% block representation: P = {total:.6g} (product over {len(steps)} queries)")
