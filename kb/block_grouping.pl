@@ -62,7 +62,7 @@ bins_per_column(2).
 
 % CR1: a window with lowest bin (X, Z) lies inside G when Lo =< X, Z =< Hi.
 inside_range(Lo, Hi) :- grid_bound(B), Lo is -B, Hi is B - 2.
-inside(X, Z) :- inside_range(Lo, Hi), X >= Lo, X =< Hi, Z >= Lo, Z =< Hi.
+inside(X, Z) :- inside_range(Lo, Hi), between(Lo, Hi, X), between(Lo, Hi, Z).
 
 % These do not depend on a query's data: probfilter evaluates them once, when
 % it loads the knowledge base, and keeps their answers as facts.
@@ -71,14 +71,13 @@ static(block_probability, 2).
 static(noise_probability, 2).
 static(inside_range, 2).
 
-% A candidate block: a window inside G, on no column of an earlier block (CR7
-% against R), worth considering.
-candidate(X, Z, L, N) :- window(X, Z, L, N, 0), worth(N), inside(X, Z).
-
 % --- probabilistic facts ---------------------------------------------------------
 % block(X, Z, L, C): the window with lowest bin (X, Z) of layer L is a 2x2 block
-% of colour C; each of its 8 - N missing bins is a false negative.
-P :: block(X, Z, L, C) :- group(L, C), candidate(X, Z, L, N), block_probability(N, P).
+% of colour C; each of its 8 - N missing bins is a false negative.  Candidates
+% are the windows on no column of an earlier block (T = 0, CR7 against R),
+% worth considering, inside G (CR1).
+P :: block(X, Z, L, C) :-
+    window(X, Z, L, N, 0), worth(N), inside(X, Z), group(L, C), block_probability(N, P).
 
 % noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
 % (A block fills whole columns of its layer, so a column's bins are either all
