@@ -76,13 +76,14 @@ static(inside_range, 2).
 % of colour C; each of its 8 - N missing bins is a false negative.  Candidates
 % are the windows on no column of an earlier block (T = 0, CR7 against R),
 % worth considering, inside G (CR1).
-P :: block(X, Z, L, C) :-
-    window(X, Z, L, N, 0), worth(N), inside(X, Z), group(L, C), block_probability(N, P).
+% (The rules below ask for block/4 and noise/4 with all arguments bound, C the
+% query's colour.)
+P :: block(X, Z, L, C) :- window(X, Z, L, N, 0), worth(N), inside(X, Z), block_probability(N, P).
 
 % noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
 % (A block fills whole columns of its layer, so a column's bins are either all
 % part of one block or all noise.)
-P :: noise(X, Z, L, C) :- group(L, C), column(X, Z, L, N), noise_probability(N, P).
+P :: noise(X, Z, L, C) :- column(X, Z, L, N), noise_probability(N, P).
 
 % --- the grouping ------------------------------------------------------------------
 % Every bin of D' is explained: part of a block, or noise.
