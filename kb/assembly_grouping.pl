@@ -7,14 +7,19 @@
 % probabilistic facts below that makes "assembly" true with the largest
 % product of probabilities (facts outside S cost nothing), found exactly by
 % probfilter as a weighted MaxSAT problem over ProbLog 2's ground formula
-% (duplog/logic/engine.py).  The chosen block/5 facts are the assembly.
+% (duplog/logic/engine.py).  The chosen block/5 facts are the assembly.  (The
+% head of kb/block_grouping.pl says why not mpe, k-best proofs or a
+% max-product semiring.)
 %
 % Each 2x2 block of R is explained once: as a d22 (P_d22), as a tile of a 2x4
 % made with a bordering block of its colour (d24 or d42, one fact P_d24 or
 % P_d42 for the whole brick), or as noise (P_noise).  Without constraints two
 % d22 (0.36) beat one 2x4 (0.15); under SR1 there is one 2x2 per colour, so two
 % same-coloured 2x2 side by side become one 2x4 (0.15) rather than a d22 and
-% noise (0.006), as long as a 2x4 of that colour is left.
+% noise (0.006), as long as a 2x4 of that colour is left.  (The thesis gives
+% every 2x2 block the four possibilities; a 2x4 is one brick, so here it is one
+% fact.  Read per 2x2 block, a pair would be P_d24^2 = 0.0225: that changes
+% none of these comparisons.)
 %
 % Block kinds, their tiles and the fixed set D are facts of kb/domain.pl: a new
 % block size (say d26 with three tiles) or lifting SR1 changes those facts, not

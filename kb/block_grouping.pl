@@ -9,9 +9,15 @@
 % (facts not used cost nothing).  ProbLog 2 has no problog_max; probfilter
 % grounds this program with ProbLog 2 and finds that explanation exactly as a
 % weighted MaxSAT problem over the ground formula (see duplog/logic/engine.py).
-% Not ProbLog 2's mpe: that multiplies in 1 - p of every unused fact, so each
+% Why not the other ProbLog 2 inferences: mpe (the bundled maxsatz) finds the
+% most probable world, multiplying in 1 - p of every unused fact, so each
 % window left out would cost 0.05 and each bin not called noise 0.98, and
-% table 5.1 would no longer hold.
+% table 5.1 would no longer hold; explain / k-best proofs (problog.kbest)
+% charge 1 - p for every fact a proof needs false, and the constraints below
+% are negations (\+ overlapping), so every candidate not chosen would cost
+% 0.05 again, and it starts maxsatz once per proof; a max-product semiring is
+% exact only on a compiled (d-DNNF) formula, which costs a dsharp process per
+% query, and on the plain ground formula it counts shared facts twice.
 %
 % Table 5.1 with these parameters: a window with N of its 8 bins seen is a
 % block with P_block * P_fn^(8-N), its bins are noise with P_fp^N:
