@@ -51,8 +51,9 @@ while True:
             break
         # The same copy done by numpy in this (the reading) process, as a second baseline.
         t2 = time.perf_counter(); c1, c2 = xyz.copy(), rgb.copy(); t3 = time.perf_counter()
-        print(f"{t1 - t0:.9f} {t3 - t2:.9f} {len(xyz)}", flush=True)
-        del xyz, rgb, c1, c2
+        n = len(xyz)
+        del xyz, rgb, c1, c2  # before answering: no clean-up overlaps the next round
+        print(f"{t1 - t0:.9f} {t3 - t2:.9f} {n}", flush=True)
     else:
         text = h.read()
         if text == "end":
