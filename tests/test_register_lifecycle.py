@@ -238,3 +238,20 @@ def test_another_user_cannot_attach(register):
                          user=65534, group=65534, capture_output=True, text=True, cwd="/")
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["socket:EACCES", "shm:EACCES", "lock:EACCES"]
+
+
+def test_concurrent_starts_make_one_daemon():
+    import subprocess
+    from conftest import tool_path
+    name = unique_register_name("race")
+    try:
+        procs = [subprocess.Popen([tool_path("datalab"), "--register", name, "--start"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for _ in range(3)]
+        outs = [p.communicate(timeout=60) for p in procs]
+        assert [p.returncode for p in procs] == [0, 0, 0], outs
+        assert sum("started" in o for o, _ in outs) == 1
+        pids = {o.rsplit("pid ", 1)[1].strip(" )\n") for o, _ in outs}
+        assert len(pids) == 1 and Register.attach(name).pid == int(pids.pop())
+    finally:
+        stop_register(name)
