@@ -58,8 +58,15 @@ def start(register=None, timeout=15.0):
             proc.kill()
             raise RegisterError(f"register {paths.register!r} did not come up in {timeout:g} s: "
                                 f"see {paths.log_file}") from None
-        if rc == 3:  # another start won the race
-            return Register.attach(paths.register), False
+        if rc == 3:  # another start won the race: wait until its daemon answers
+            deadline = time.monotonic() + timeout
+            while True:
+                reg = attach_or_none(paths.register)
+                if reg is not None:
+                    return reg, False
+                if time.monotonic() > deadline or not daemon_alive(paths):
+                    return Register.attach(paths.register), False  # says why not
+                time.sleep(0.01)
         raise RegisterError(f"register {paths.register!r} did not start: {_last_line(paths.log_file)}")
     return Register.attach(paths.register), True
 
