@@ -43,6 +43,12 @@ def test_block_representation_becomes_one_assembly_query():
         to_queries(blocks + [Bin(0, 0, 0, "r")])
 
 
+def test_nothing_in_nothing_out(run_tool):
+    assert to_queries([]) == ""
+    out = run_tool("form", input="% an empty scan\n", check=True)
+    assert out.stdout == ""
+
+
 def test_json_round_trip():
     records = demo_blocks() + demo_bins()[:5]
     doc = json.loads(to_json(records))

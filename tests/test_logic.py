@@ -184,6 +184,17 @@ def test_two_same_coloured_2x2_side_by_side_under_sr1_become_a_2x4():
     assert group_assembly(along_z) == [Block("d24", 0, 0, 0, "g")]
 
 
+def test_second_same_coloured_pair_when_that_colour_has_no_2x4_left():
+    """D holds one yellow 2x4 and one yellow 2x2: of two yellow pairs one is the 2x4, the other a 2x2 and noise."""
+    p = params(kb4())
+    pairs = [Block("d22", -4, -4, 0, "y"), Block("d22", -2, -4, 0, "y"),
+             Block("d22", 2, 1, 0, "y"), Block("d22", 2, 3, 0, "y")]
+    got, expl = assembly_grouping.run(kb4(), pairs)
+    assert violations(got) == []
+    assert sorted(b.kind for b in got) in (["d22", "d24"], ["d22", "d42"])
+    assert math.isclose(expl[0].probability, max(p["p_d24"], p["p_d42"]) * p["p_d22"] * p["p_noise"])
+
+
 def test_two_same_coloured_2x2_without_sr1_stay_two_2x2():
     """SR1 lifted: two d22 (P_d22^2) beat one 2x4 (P_d42) by the probabilities."""
     kb = kb4(OPEN_DOMAIN)

@@ -59,6 +59,8 @@ def to_queries(records):
     """Bins -> step III queries; d22 blocks (a block representation) -> the step IV query."""
     bins = [r for r in records if isinstance(r, Bin)]
     blocks = [r for r in records if isinstance(r, Block)]
+    if not records:
+        return ""  # an empty scan: no queries, and probfilter prints an empty representation
     if bins and blocks:
         raise RepresentationError("give bins or blocks, not both: queries are for one step")
     if bins:
