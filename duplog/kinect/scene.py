@@ -10,7 +10,7 @@ Two open3d ``RaycastingScene`` objects make up what a simulated Kinect sees:
   y = 0) and the table around it, fixed in world coordinates.  Both are
   square and centred, so they look the same from every capture orientation.
 
-Bricks are the real LDraw meshes (``/work/shared/ldraw``: parts 3437 and 3011,
+Bricks are the real LDraw meshes (duplog.bricks: parts 3437 and 3011,
 studs included, CC BY 4.0) scaled from LDraw's 32 mm to Duplo's 31.7 mm per two
 studs along x and z (2 * grid.DX); heights are already true (19.2 mm, studs to
 23.6 mm).  A block (duplog.representation.Block) at lowest bin (x, z) and layer
@@ -19,16 +19,12 @@ y occupies ``[x DX, (x + w) DX] x [2 y DY, 2 y DY + 19.2] x [z DZ, (z + d) DZ]``
 
 import os
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
-from ..errors import FileFormatError
-from ..grid import BINS_PER_LAYER, BLOCK_SIZES, DX, DY, DZ, N
+from ..bricks import block_vertices, brick_mesh
+from ..grid import DX, DZ, N
 
-LDRAW_DIR = os.environ.get("DUPLOG_LDRAW", "/work/shared/ldraw")
-LDRAW_PITCH = 32.0          # mm per two studs in LDraw
-LDRAW_FILES = {"2x2": "duplo-3437.ply", "2x4": "duplo-3011.ply"}
 
 # Grid surface: a plate one bin wider than grid G on every side; table around it.
 PLATE_THICKNESS = 1.5       # mm; its top is model y = 0
@@ -45,55 +41,6 @@ MAT_TABLE = -1
 MAT_PLATE = -2
 MAT_LINE = -3
 MAT_NONE = -4
-
-
-def _read_ply(path):
-    """(vertices (n, 3) float64, triangles (m, 3) int) from a binary/ascii PLY via open3d."""
-    import open3d as o3d
-    if not os.path.exists(path):
-        raise FileFormatError(
-            f"brick mesh {path} is missing: set DUPLOG_LDRAW to the folder holding "
-            f"{', '.join(LDRAW_FILES.values())}")
-    mesh = o3d.io.read_triangle_mesh(path)
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    t = np.asarray(mesh.triangles, dtype=np.int64)
-    if len(v) == 0 or len(t) == 0:
-        raise FileFormatError(f"brick mesh {path} holds no triangles")
-    return v, t
-
-
-@lru_cache(maxsize=None)
-def brick_mesh(kind):
-    """The brick of a block kind, centred on x and z, bottom at y = 0, true Duplo size.
-
-    Returns (vertices (n, 3) float32 mm, triangles (m, 3) uint32); d42 has its
-    long side along x, d24 along z.  Cached; treat the arrays as read-only.
-    """
-    w, d = BLOCK_SIZES[kind]
-    brick = "2x2" if (w, d) == (2, 2) else "2x4"
-    v, t = _read_ply(os.path.join(LDRAW_DIR, LDRAW_FILES[brick]))
-    s = 2 * DX / LDRAW_PITCH
-    v = v * np.array([s, 1.0, s])
-    if (w, d) == (2, 4):                     # turn the 2x4 (long along x) to lie along z
-        v = np.stack([v[:, 2], v[:, 1], -v[:, 0]], axis=1)   # a proper rotation: winding kept
-    v = v.astype(np.float32)
-    v.setflags(write=False)
-    t = np.ascontiguousarray(t, dtype=np.uint32)
-    t.setflags(write=False)
-    return v, t
-
-
-def block_origin(block):
-    """Model position (mm) of the centre of a block's bottom face: (3,) float64."""
-    w, d = block.size
-    return np.array([(block.x + w / 2) * DX, block.y * BINS_PER_LAYER * DY,
-                     (block.z + d / 2) * DZ])
-
-
-def block_vertices(block):
-    """(n, 3) float32 mm, the block's brick mesh placed in model coordinates."""
-    v, _ = brick_mesh(block.kind)
-    return (v + block_origin(block).astype(np.float32)).astype(np.float32)
 
 
 def _tensor(a):

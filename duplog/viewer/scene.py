@@ -26,16 +26,13 @@ import time
 
 import numpy as np
 
-from ..grid import BINS_PER_LAYER, BLOCK_SIZES, DX, DY, DZ, N
+from ..bricks import block_origin, brick_mesh
+from ..grid import BINS_PER_LAYER, DX, DY, DZ, N
 from ..segmentation import Y_SCALE
 from ..settings import DEFAULT_CAMERA_DISTANCE, OctreeSettings, VisualizationSettings
 
 FLIP = np.array([1.0, 1.0, -1.0], np.float32)
 
-LDRAW_DIR = os.environ.get("DUPLOG_LDRAW", "/work/shared/ldraw")
-LDRAW_PARTS = {"d22": "duplo-3437.ply", "d42": "duplo-3011.ply"}
-LDRAW_PITCH = 32.0            # mm per 2 studs in LDraw
-DUPLO_PITCH = 2 * DX          # 31.7 mm
 
 # Display colours of the bricks (LDraw's Duplo red, green, blue, yellow).
 BRICK_RGB = {"r": (201, 26, 9), "g": (35, 120, 65), "b": (0, 85, 191), "y": (242, 205, 55)}
@@ -62,9 +59,6 @@ DEFAULT_MAX_POINTS = 0
 START_POINTS = 60000
 MIN_POINTS = 5000
 FRAME_BUDGET = 1.0 / 25
-
-_template_cache = {}
-
 
 # --- coordinates --------------------------------------------------------------
 
@@ -138,31 +132,8 @@ def cubes_mesh(bins, colours=None, size=(DX, DY, DZ), shrink=0.96):
 
 def brick_template(kind):
     """(points (m, 3) float64 mm, triangles (t, 3) int64) of a brick, centred, bottom at y=0."""
-    if kind in _template_cache:
-        return _template_cache[kind]
-    import pyvista as pv
-
-    from ..errors import ViewerError
-    base = "d42" if kind == "d24" else kind
-    path = os.path.join(LDRAW_DIR, LDRAW_PARTS[base])
-    try:
-        mesh = pv.read(path)
-    except (OSError, ValueError, FileNotFoundError):
-        raise ViewerError(f"cannot read the Duplo brick mesh {path}: set DUPLOG_LDRAW to the "
-                          f"directory holding {', '.join(LDRAW_PARTS.values())}") from None
-    pts = np.array(mesh.points, np.float64)
-    pts[:, [0, 2]] *= DUPLO_PITCH / LDRAW_PITCH
-    if kind == "d24":
-        pts = np.stack([pts[:, 2], pts[:, 1], -pts[:, 0]], axis=1)   # long side along z
-    tris = np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
-    _template_cache[kind] = (pts, tris)
-    return _template_cache[kind]
-
-
-def block_centre(block):
-    """Model mm of the centre of a block's bottom face: (x, y, z)."""
-    w, d = BLOCK_SIZES[block.kind]
-    return ((block.x + w / 2.0) * DX, block.y * BINS_PER_LAYER * DY, (block.z + d / 2.0) * DZ)
+    v, t = brick_mesh(kind)
+    return v.astype(np.float64), t.astype(np.int64)
 
 
 def bricks_mesh(blocks, colours=None):
@@ -175,7 +146,7 @@ def bricks_mesh(blocks, colours=None):
     all_pts, all_tris, all_rgb, offset = [], [], [], 0
     for b in blocks:
         pts, tris = brick_template(b.kind)
-        cx, cy, cz = block_centre(b)
+        cx, cy, cz = block_origin(b)
         all_pts.append(pts + np.array([cx, cy, -cz]))
         all_tris.append(tris + offset)
         all_rgb.append(np.tile(np.asarray(colours[b.c], np.uint8), (len(tris), 1)))
