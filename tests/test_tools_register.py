@@ -85,6 +85,7 @@ BAD = [
     (("datalab", "--add", "string", "9x"), ["invalid structure name '9x'"]),
     (("datalab", "--add", "string", "new1", "s1"), ["'s1' exists already"]),
     (("datalab", "--add", "string"), ["needs at least one NAME"]),
+    (("datalab", "--add", "string", "twice", "twice"), ["named twice"]),
     (("datalab", "--reset", "octree", "o1", "x.y"), ["invalid structure name"]),
     (("datalab", "--reset", "string", "s1=p1"), ["visualization settings only"]),
     (("datalab", "--remove", "s1", "nothing"), ["no structure 'nothing'"]),
