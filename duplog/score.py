@@ -25,8 +25,8 @@ group is one failure, classified by the first rule that holds:
 2. ``colour`` (colour mismatch, 8.1.5): a bin that both sides occupy has
    another colour in the scan;
 3. ``alignment`` (incorrect alignment, 8.1.1): a scanned block of the same
-   kind and colour as a missed one, shifted (the percepts did not line up, or
-   the assembly stood off the grid);
+   kind and colour as a missed one in its layer, shifted by at most two bins
+   (the percepts did not line up, or the assembly stood off the grid);
 4. ``occlusion`` (8.1.3): part of what the scan lacks is hidden: some truth
    bin it misses is seen well by no camera (visible fraction under one half;
    a partly hidden block leaves step III several windows of equal weight), or
@@ -171,7 +171,7 @@ def classify(truth, scanned, vis):
         return "colour", f"{what}: the same place in another colour"
     for t in truth:
         for s in scanned:
-            if _near(t, s) and (t.x, t.z, t.y) != (s.x, s.z, s.y):
+            if _near(t, s) and t.y == s.y and (t.x, t.z) != (s.x, s.z):
                 return "alignment", f"{what}: shifted by ({s.x - t.x}, {s.z - t.z}, {s.y - t.y})"
     if truth:
         lacking = [c for c in occ_t if c not in occ_s]

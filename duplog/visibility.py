@@ -11,8 +11,9 @@ For every bin face of the assembly that faces up or sideways (bottom faces
 never face a camera above the table) and borders an empty bin, ``samples`` x
 ``samples`` points on the face are joined to each camera in front of it by a
 ray, marched through the occupancy grid in steps of ``step`` bins; a point is
-seen when some camera's ray leaves the assembly's box without entering an
-occupied bin or the table.  The studs and the camera's own shadows are not
+seen when some camera sees the face at most ``max_incidence`` degrees from
+its normal and that camera's ray leaves the assembly's box without entering
+an occupied bin or the table.  The studs and the camera's own shadows are not
 modelled; the result is meant for scoring, not rendering.
 
 The outside, in three granularities:
@@ -34,6 +35,12 @@ import numpy as np
 
 from .grid import BINS_PER_LAYER, DX, DY, DZ, N, VIEW_ANGLES, VIEWS, view_rotation
 from .settings import DEFAULT_CAMERA_DISTANCE, DEFAULT_TILT
+
+# A face seen more obliquely than this (angle between its normal and the ray
+# to the camera, degrees) gives too few depth pixels to count as seen: a
+# Kinect v1 loses depth at grazing incidence, and a bin face at 75 degrees
+# projects to a quarter of its area.  Top faces are seen at 90 - tilt = 68.
+MAX_INCIDENCE = 75.0
 
 # Face directions in bin index space (x, z, y) and their names.
 SIDES = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+z": (0, 1, 0), "-z": (0, -1, 0), "+y": (0, 0, 1)}
@@ -89,7 +96,7 @@ class Visibility:
 
 
 def visibility(blocks, views=VIEWS, distance=DEFAULT_CAMERA_DISTANCE, tilt=DEFAULT_TILT,
-               samples=3, step=0.1, min_fraction=0.5, n=N):
+               samples=3, step=0.1, min_fraction=0.5, max_incidence=MAX_INCIDENCE, n=N):
     """The :class:`Visibility` of an assembly (list of Block) from the given views."""
     blocks = list(blocks)
     owner = {}
@@ -139,11 +146,14 @@ def visibility(blocks, views=VIEWS, distance=DEFAULT_CAMERA_DISTANCE, tilt=DEFAU
     pts[idx, second] += va
 
     scale = np.array([DX, DZ, DY])                           # mm per bin along x, z, y
+    cos_max = math.cos(math.radians(max_incidence))
     seen = np.zeros(len(pts), dtype=bool)
     for cam in cams.values():
         cam_b = np.array([cam[0], cam[2], cam[1]]) / scale    # camera in bin units (x, z, y)
         ray = cam_b - pts
-        facing = (ray * normal).sum(axis=1) > 0
+        ray_mm = ray * scale
+        cos_i = (ray_mm * normal).sum(axis=1) / np.linalg.norm(ray_mm, axis=1)
+        facing = cos_i >= cos_max
         todo = facing & ~seen
         if not todo.any():
             continue

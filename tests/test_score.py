@@ -101,6 +101,15 @@ def test_visibility_demo_and_faces():
     assert front.faces[0]["+z"] == 0.0 and front.faces[0]["-z"] == 1.0
 
 
+def test_grazing_faces_are_not_seen():
+    # the inner side of a block at the far left faces the front camera almost edge-on
+    far_left = [Block("d22", -5, 0, 0, "r")]
+    assert visibility(far_left, views="f").faces[0]["+x"] == 0.0
+    assert visibility(far_left, views="f", max_incidence=89.0).faces[0]["+x"] > 0.5
+    # top faces are seen at 90 - tilt = 68 degrees: they count
+    assert visibility(far_left, views="f").faces[0]["+y"] == 1.0
+
+
 def test_camera_positions_follow_the_views():
     cams = camera_positions()
     assert cams["f"][2] == pytest.approx(-600) and cams["f"][0] == pytest.approx(0, abs=1e-9)
