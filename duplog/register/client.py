@@ -204,13 +204,23 @@ class CloudHandle(Handle):
         return self.s.read(lambda mm, n, n2, cap: n)
 
     def read(self):
-        """(xyz, rgb): copies, (n, 3) float32 mm and (n, 3) uint8."""
+        """(xyz, rgb): copies, (n, 3) float32 mm and (n, 3) uint8.
+
+        Both are views of one fresh block of memory (writeable, C-ordered),
+        which keeps repeated reads of big clouds fast.
+        """
         import numpy as np
 
         def copy(mm, n, _n2, cap):
             rgb_at = (cap // POINT_BYTES) * 12
-            xyz = np.frombuffer(mm, np.float32, 3 * n, 0).reshape(n, 3).copy()
-            rgb = np.frombuffer(mm, np.uint8, 3 * n, rgb_at).reshape(n, 3).copy()
+            # One allocation for both arrays: a reader that reads again and
+            # again then gets its memory back from malloc warm (two separate
+            # big blocks get trimmed and page-faulted anew each time).
+            buf = np.empty(POINT_BYTES * n, np.uint8)
+            xyz = buf[:12 * n].view(np.float32).reshape(n, 3)
+            rgb = buf[12 * n:].reshape(n, 3)
+            xyz[...] = np.frombuffer(mm, np.float32, 3 * n, 0).reshape(n, 3)
+            rgb[...] = np.frombuffer(mm, np.uint8, 3 * n, rgb_at).reshape(n, 3)
             return xyz, rgb
 
         return self.s.read(copy)
