@@ -63,20 +63,9 @@ def stop_register(name, pid=None):
                 break
             time.sleep(0.01)
     # Whatever a broken test left behind (e.g. a SIGKILLed daemon).
-    from duplog.register.daemon import sweep
+    from duplog.register.admin import remove_debris
     from duplog.register.paths import RegisterPaths
-    paths = RegisterPaths(name)
-    sweep(paths)
-    for p in (paths.daemon_lock, paths.log_file):
-        try:
-            os.unlink(p)
-        except FileNotFoundError:
-            pass
-    for d in (paths.locks, paths.dir):
-        try:
-            os.rmdir(d)
-        except OSError:
-            pass
+    remove_debris(RegisterPaths(name))
 
 
 @pytest.fixture

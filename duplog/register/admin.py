@@ -224,7 +224,6 @@ def sweep_dead():
     A register counts as dead when no process holds its daemon.lock.  Returns
     the names of the registers swept.
     """
-    from .daemon import sweep
     from .paths import SHM_DIR, runtime_base
 
     base = runtime_base(create=False)
@@ -248,16 +247,23 @@ def sweep_dead():
             continue
         if daemon_alive(paths):
             continue
-        sweep(paths)
-        for p in (paths.daemon_lock, paths.log_file):
-            try:
-                os.unlink(p)
-            except OSError:
-                pass
-        for d in (paths.locks, paths.dir):
-            try:
-                os.rmdir(d)
-            except OSError:
-                pass
+        remove_debris(paths)
         swept.append(name)
     return swept
+
+
+def remove_debris(paths):
+    """Remove everything a register that no longer runs left: segments, locks, files."""
+    from .daemon import sweep
+
+    sweep(paths)
+    for p in (paths.daemon_lock, paths.log_file):
+        try:
+            os.unlink(p)
+        except OSError:
+            pass
+    for d in (paths.locks, paths.dir):
+        try:
+            os.rmdir(d)
+        except OSError:
+            pass
