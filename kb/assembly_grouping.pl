@@ -73,18 +73,28 @@ shared :-
     block(K1, X1, Z1, L, C1), block(K2, X2, Z2, L, C2).
 clashing :- clash(X1, Z1, X2, Z2, L), kept(X1, Z1, L), kept(X2, Z2, L).
 
-% iii and iv, CR5 and CR6: a kept 2x2 block stands when it is on the ground,
-% stands on a standing block directly under it, hangs under a standing block
-% directly above it, or belongs to a block another part of which stands.
-% (Least-model semantics: blocks cannot hold each other up in a circle.)
-stands(X, Z, 0) :- kept(X, Z, 0).
-stands(X, Z, L) :-
-    rests_on(X, Z, L, X2, Z2), kept(X, Z, L), L1 is L - 1, stands(X2, Z2, L1).
-stands(X, Z, L) :-
-    L2 is L + 1, rests_on(X2, Z2, L2, X, Z), kept(X, Z, L), stands(X2, Z2, L2).
-stands(PX, PZ, L) :-
+% iii and iv, CR5 and CR6: no block floats.  A kept 2x2 block is rooted when it
+% is on the ground (CR5), stands on a rooted block directly under it, or
+% belongs to a block another tile of which does so; it hangs when it is
+% directly under a rooted block (the thesis's "a supported block directly under
+% or above").  Rooted depends only on the layers below, hanging on rooted, so
+% no blocks hold each other up in a circle and the ground formula has no
+% cycles (ProbLog's cycle breaking grew too fast with big assemblies).  Not
+% covered: a block that hangs under a hanging block.
+held_up(X, Z, 0) :- kept(X, Z, 0).
+held_up(X, Z, L) :-
+    rests_on(X, Z, L, X2, Z2), kept(X, Z, L), L1 is L - 1, rooted(X2, Z2, L1).
+rooted(X, Z, L) :- held_up(X, Z, L).
+rooted(PX, PZ, L) :- other_tile(PX, PZ, L, QX, QZ), held_up(QX, QZ, L).
+hanging(X, Z, L) :-
+    L2 is L + 1, rests_on(X2, Z2, L2, X, Z), kept(X, Z, L), rooted(X2, Z2, L2).
+stands(X, Z, L) :- rooted(X, Z, L).
+stands(X, Z, L) :- hanging(X, Z, L).
+stands(PX, PZ, L) :- other_tile(PX, PZ, L, QX, QZ), hanging(QX, QZ, L).
+% other_tile(PX, PZ, L, QX, QZ): a chosen block is made of both 2x2 blocks.
+other_tile(PX, PZ, L, QX, QZ) :-
     part(K, X, Z, L, C, PX, PZ), block(K, X, Z, L, C),
-    part(K, X, Z, L, C, QX, QZ), b(QX, QZ) \= b(PX, PZ), stands(QX, QZ, L).
+    part(K, X, Z, L, C, QX, QZ), b(QX, QZ) \= b(PX, PZ).
 floating :- cube(X, Z, L, _), L > 0, kept(X, Z, L), \+ stands(X, Z, L).
 
 % i, SR1: no more blocks of a brick and colour than the fixed set D holds.
