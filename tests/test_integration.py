@@ -136,3 +136,27 @@ def test_pc_combine(register, run_tool):
     for args in (("x",), ("f", "--capture", "nosuch"), ("f", "--into", "9bad")):
         out = run_tool("pc", "combine", *args)
         assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, args
+
+
+def test_tool_chain_fnect_calibrate_pc_filter(register, run_tool):
+    """The thesis's flow with the tools: capture four views from the simulated Kinect,
+    calibrate f1 on a percept of the reference brick, combine, filter."""
+    from duplog.demo import demo_blocks
+    from duplog.representation import parse_bins
+    from vision_scans import sim_calibration
+    for name, kind in (("f", "pointcloud"), ("l", "pointcloud"), ("b", "pointcloud"),
+                       ("r", "pointcloud"), ("cal", "pointcloud"), ("f1", "capture"),
+                       ("o1", "octree")):
+        register.create(name, kind)
+    register.settings("f1").update(source="sim:demo")
+    for v in "flbr":
+        out = run_tool("fnect", "--capture", "f1", "--into", v)
+        assert out.returncode == 0, out.stderr
+    (xyz, rgb), _ = sim_calibration("default")
+    register.cloud("cal").write(xyz, rgb)
+    assert run_tool("calibrate", "cal", "f1").returncode == 0
+    assert run_tool("pc", "combine", "--quiet").returncode == 0
+    out = run_tool("filter", "p1", "o1")
+    assert out.returncode == 0, out.stderr
+    p, r, c = bin_scores(parse_bins(out.stdout), demo_blocks())
+    assert p >= 0.97 and r >= 0.9 and c >= 0.97, (p, r, c)
