@@ -174,3 +174,14 @@ def test_filter_bad_input(register, run_tool):
     for args in (("p1", "s1"), ("s1", "o1"), ("nosuch", "o1"), ("p1",)):
         out = run_tool("filter", *args)
         assert out.returncode == 2 and len(out.stderr.splitlines()) == 1 and out.stdout == "", args
+
+
+def test_vision_modules_import_nothing_heavy():
+    """filter, calibrate, colorpick and pc combine need numpy only."""
+    import subprocess
+    import sys
+    code = ("import sys, duplog.segmentation, duplog.integration, duplog.calibration, "
+            "duplog.colorpick; print(','.join(m for m in ('open3d', 'pyvista', 'problog') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
