@@ -170,6 +170,7 @@ def main():
     a = ap.parse_args()
     runs = 3 if a.quick else 7
 
+    print(f"load average at the start: {os.getloadavg()[0]:.1f}")
     kb3 = knowledge_base("block_grouping.pl")
     kb4 = knowledge_base("assembly_grouping.pl")
     nine = generate(9, seed=NINE_SEED)
@@ -217,19 +218,27 @@ def main():
         got = {}
         ms = median_ms(lambda: got.setdefault("a", steps(kb3o, kb4o, sb)), 1)
         occ = occupied_bins(got["a"][1])
-        outside = all((b.x, b.z, b.y) in occ for b in sb) and set(occ) <= set(occupied_bins(scene))
-        print(f"  {k:3d}: {ms:6.0f} ms  {ms / k:5.1f} ms/block  ({len(sb)} bins; outside reconstructed, nothing"
-              f" invented: {outside}; 2x4s come out as two d22 without SR1, by P_d22^2 > P_d24)")
+        missed = sum((b.x, b.z, b.y) not in occ for b in sb)
+        invented = len(set(occ) - set(occupied_bins(scene)))
+        print(f"  {k:3d}: {ms:6.0f} ms  {ms / k:5.1f} ms/block  ({len(sb)} visible bins: {missed} not covered,"
+              f" {invented} bins invented)")
+    print("  (without SR1 a 2x4 comes out as two d22: P_d22^2 > P_d24; a block whose visible bins fit two"
+          " windows equally may come out shifted by one bin)")
 
-    base_got = {}
-    tb = median_ms(lambda: base_got.setdefault("r", baseline(bins, blocks)), 1 if a.quick else 2)
+    # The ratio: ours and the baseline alternate, so that both see the same machine load.
+    ours_t, base_t, base_got = [], [], {}
+    for _ in range(1 if a.quick else 3):
+        ours_t.append(median_ms(lambda: steps(kb3, kb4, bins), 1))
+        base_t.append(median_ms(lambda: base_got.setdefault("r", baseline(bins, blocks)), 1))
     same = base_got["r"][1] == sorted(assembly)
-    print(f"baseline, whole scene as one ProbLog program (RC2): {tb:.0f} ms (same assembly: {same});"
-          f" ratio {tb / warm:.1f}x (goal 30x)")
+    mo, mb = statistics.median(ours_t), statistics.median(base_t)
+    print(f"baseline, whole scene as one ProbLog program, solved by RC2 too: {mb:.0f} ms against ours {mo:.0f} ms"
+          f" in the same rounds (same assembly: {same}); ratio {mb / mo:.1f}x (goal 30x)")
     TIMES.clear()
     baseline(bins, blocks, maxsatz_timeout=20)
     shown = ", ".join("> 20000 ms (killed)" if v is None else f"{v:.0f} ms" for v in TIMES)
     print(f"baseline solved with ProbLog's bundled maxsatz instead, solver time for III, IV: {shown}")
+    print(f"load average at the end: {os.getloadavg()[0]:.1f} (2 cores shared with other work)")
 
 
 if __name__ == "__main__":

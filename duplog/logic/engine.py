@@ -101,7 +101,7 @@ class KnowledgeBase:
         self.path = path
         self.domain = domain
         # Answers by (goal, data facts, k): a query's explanations depend on
-        # nothing else, so a repeated query (the same cluster in the next scan)
+        # nothing else, so a repeated query (the same bins of a colour in the next scan)
         # is not grounded again.  Bounded; memo=False turns it off.
         self._memo = {} if memo else None
         texts = []
