@@ -16,11 +16,12 @@ points fill only the lowest 3 mm of that bin (plus noise), while a bin of a
 block's own has face points over its whole height (or its top face, at 8 mm).
 So studs never make a bin above a block, while every seen bin of a block
 keeps its points; a calibration off by up to 3 mm in height is tolerated.
-Its colour is that of its median
-point, the points ordered by the key ``r << 16 | g << 8 | b`` (the element of
-rank ``count // 2``, counting from 0); its qualitative colour is the one at
-the smallest squared RGB distance, and a bin farther than ``t_color`` from
-every qualitative colour is left out (4.2.1).
+
+A bin's colour is that of its median point, the points ordered by the key
+``r << 16 | g << 8 | b`` (the element of rank ``count // 2``, counting from
+0); its qualitative colour is the one at the smallest squared RGB distance,
+and a bin farther than ``t_color`` from every qualitative colour is left out
+(4.2.1).
 
 Numpy binning, not an octree: the leaves of an octree of depth k over a cube
 of 2^k bins are exactly these bins, and a flat bin index is all step II needs
@@ -64,7 +65,7 @@ def upper_min(octree):
 class Segmentation:
     """Step II's result in arrays, for the tools, the viewer and colorpick.
 
-    keys: (m, 3) int32 bins (bx, bz, by) that hold at least t_minpoints points.
+    keys: (m, 3) int32 bins (bx, bz, by) that count (t_minpoints, stud rule).
     counts: (m,) int64 points per bin.
     median: (m, 3) uint8 colour of each bin's median point.
     codes: (m,) '<U1' qualitative colour, '' where none is within t_color.
@@ -190,10 +191,10 @@ def _select_rank(hist, rank):
     return val, rank - (cum[rows, val] - hist[rows, val])
 
 
-def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
+def _median_in_cells(sub, rgb, ncell, tmin, tupper, interior):
     """Counts and key-median colours per kept cell, in three histogram passes.
 
-    half: (k,) intp sub-cell per point (cell * SUBS + part).  A cell is
+    sub: (k,) intp sub-cell per point (cell * SUBS + part).  A cell is
     kept when it is interior, holds >= tmin points and >= tupper of them in
     its top part.  The key r<<16|g<<8|b orders points lexicographically by
     (r, g, b): the median's r comes from a 256-bin histogram of r per kept cell,
@@ -201,7 +202,7 @@ def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
     likewise.  Returns (kept cells (m,), counts (m,), median (m, 3) uint8,
     points inside the bounds).
     """
-    parts = np.bincount(half, minlength=SUBS * ncell).reshape(ncell, SUBS)
+    parts = np.bincount(sub, minlength=SUBS * ncell).reshape(ncell, SUBS)
     counts_all = parts.sum(axis=1)
     inside = int(counts_all[interior].sum())
     kept = np.flatnonzero((counts_all >= tmin) & (parts[:, -1] >= tupper) & interior)
@@ -215,7 +216,7 @@ def _median_in_cells(half, rgb, ncell, tmin, tupper, interior):
     lut = np.zeros(SUBS * ncell, np.intp)
     for j in range(SUBS):
         lut[SUBS * kept + j] = np.arange(1, m + 1)
-    gid = lut[half]
+    gid = lut[sub]
     r = np.ascontiguousarray(rgb[:, 0])
     hist = np.bincount(gid * 256 + r, minlength=(m + 1) * 256).reshape(m + 1, 256)[1:]
     val, rank = _select_rank(hist, counts // 2)
@@ -263,10 +264,10 @@ def segment_arrays(xyz, rgb, octree=None, y_scale=Y_SCALE, require_inside=True):
     xyz, rgb, dropped = drop_nan(xyz, rgb)
     if len(xyz) == 0:
         raise EmptyCloudError(f"the cloud holds only NaN points ({dropped}): capture again")
-    half = cell_index(xyz, octree, y_scale)
+    sub = cell_index(xyz, octree, y_scale)
     we, le = _grid_shape(octree)
     kept, counts, median, inside = _median_in_cells(
-        half, rgb, we * we * le, octree.t_minpoints, upper_min(octree), _interior(octree))
+        sub, rgb, we * we * le, octree.t_minpoints, upper_min(octree), _interior(octree))
     if inside == 0 and require_inside:
         raise NotInGridError(
             "no point of the cloud lies inside grid G: calibrate the camera "
@@ -295,6 +296,6 @@ def median_colour(rgb):
     rgb = np.asarray(rgb, np.uint8)
     if len(rgb) == 0:
         raise EmptyCloudError("no points to take a colour from")
-    half = np.full(len(rgb), SUBS - 1, np.intp)
-    _, _, median, _ = _median_in_cells(half, rgb, 1, 1, 0, np.ones(1, bool))
+    sub = np.full(len(rgb), SUBS - 1, np.intp)
+    _, _, median, _ = _median_in_cells(sub, rgb, 1, 1, 0, np.ones(1, bool))
     return median[0]
