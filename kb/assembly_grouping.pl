@@ -73,29 +73,30 @@ shared :-
     block(K1, X1, Z1, L, C1), block(K2, X2, Z2, L, C2).
 clashing :- clash(X1, Z1, X2, Z2, L), kept(X1, Z1, L), kept(X2, Z2, L).
 
-% iii and iv, CR5 and CR6: no block floats.  A kept 2x2 block is rooted when it
-% is on the ground (CR5), stands on a rooted block directly under it, or
-% belongs to a block another tile of which does so; it hangs when it is
-% directly under a rooted block (the thesis's "a supported block directly under
-% or above").  Rooted depends only on the layers below, hanging on rooted, so
-% no blocks hold each other up in a circle and the ground formula has no
-% cycles (ProbLog's cycle breaking grew too fast with big assemblies).  Not
-% covered: a block that hangs under a hanging block.
-held_up(X, Z, 0) :- kept(X, Z, 0).
-held_up(X, Z, L) :-
-    rests_on(X, Z, L, X2, Z2), kept(X, Z, L), L1 is L - 1, rooted(X2, Z2, L1).
-rooted(X, Z, L) :- held_up(X, Z, L).
-rooted(PX, PZ, L) :- other_tile(PX, PZ, L, QX, QZ), held_up(QX, QZ, L).
-hanging(X, Z, L) :-
-    L2 is L + 1, rests_on(X2, Z2, L2, X, Z), kept(X, Z, L), rooted(X2, Z2, L2).
-stands(X, Z, L) :- rooted(X, Z, L).
-stands(X, Z, L) :- hanging(X, Z, L).
-stands(PX, PZ, L) :- other_tile(PX, PZ, L, QX, QZ), hanging(QX, QZ, L).
+% iii and iv, CR5 and CR6: no block floats.  A kept 2x2 block is held up, with
+% at most K hangs between it and the ground, when it is on the ground (CR5),
+% stands on a block directly under it that is held up with at most K hangs, or
+% hangs directly under a block held up with at most K - 1 (the thesis's "a
+% supported block directly under or above"); a block is held up as soon as one
+% of its tiles is.  Each rule asks only for a lower layer with the same K or a
+% smaller K, so no blocks hold each other up in a circle and the ground formula
+% has no cycles (ProbLog's cycle breaking grew too fast with big assemblies).
+% max_hangs bounds the chains of blocks hanging under hanging blocks.
+max_hangs(2).
+levels(K) :- max_hangs(M), between(0, M, K).
+held_up(X, Z, 0, K) :- kept(X, Z, 0), levels(K).
+held_up(X, Z, L, K) :-
+    rests_on(X, Z, L, X2, Z2), kept(X, Z, L), L1 is L - 1, supported(X2, Z2, L1, K).
+held_up(X, Z, L, K) :-
+    levels(K), K > 0, K1 is K - 1, L2 is L + 1,
+    rests_on(X2, Z2, L2, X, Z), kept(X, Z, L), supported(X2, Z2, L2, K1).
+supported(X, Z, L, K) :- held_up(X, Z, L, K).
+supported(PX, PZ, L, K) :- other_tile(PX, PZ, L, QX, QZ), held_up(QX, QZ, L, K).
 % other_tile(PX, PZ, L, QX, QZ): a chosen block is made of both 2x2 blocks.
 other_tile(PX, PZ, L, QX, QZ) :-
     part(K, X, Z, L, C, PX, PZ), block(K, X, Z, L, C),
     part(K, X, Z, L, C, QX, QZ), b(QX, QZ) \= b(PX, PZ).
-floating :- cube(X, Z, L, _), L > 0, kept(X, Z, L), \+ stands(X, Z, L).
+floating :- max_hangs(M), cube(X, Z, L, _), L > 0, kept(X, Z, L), \+ supported(X, Z, L, M).
 
 % i, SR1: no more blocks of a brick and colour than the fixed set D holds.
 too_many :- fixed_set, in_set(Brick, C, N), N1 is N + 1, chosen_at_least(N1, Brick, C, first).

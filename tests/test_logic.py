@@ -235,6 +235,14 @@ def test_a_block_hanging_under_a_supported_block_stays():
     assert Block("d42", 0, 0, 2, "r") in got
 
 
+def test_a_block_hanging_under_a_hanging_block_stays():
+    # The red 2x2 hangs under the red 2x4 bridge, the blue 2x4 hangs under the red 2x2.
+    assembly = parse_blocks("d22(0,0,0,b). d22(0,0,1,y). d22(0,0,2,g). d42(0,0,3,r)."
+                            " d22(2,0,2,r). d24(2,0,1,b).", kinds=("d22", "d24", "d42"), n=5)
+    assert violations(assembly) == []
+    assert srt(group_assembly(d22_tiles(assembly))) == srt(assembly)
+
+
 def test_blocks_cannot_hold_each_other_up():
     # Two blocks at layer 1 and 2, stacked, with nothing on the ground: both float.
     got = group_assembly([Block("d22", 0, 0, 1, "r"), Block("d22", 0, 0, 2, "g")])
