@@ -150,6 +150,20 @@ def test_not_a_point_cloud_file(unchanged, run_tool, tmp_path):
     assert_refused(run_tool("pc", "load", "f", tmp_path), "unknown point cloud format")
 
 
+def test_truncated_point_cloud_file(unchanged, run_tool, tmp_path):
+    """A PLY cut short is refused (open3d alone would fill the missing points with zeros)."""
+    whole = tmp_path / "whole.ply"
+    assert run_tool("pc", "save", "p1", whole).returncode == 0
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.ply"
+    cut.write_bytes(data[:len(data) - 15])          # one point and a bit short
+    assert_refused(run_tool("pc", "load", "f", cut), str(cut), "truncated", "500 points")
+    text = tmp_path / "text.ply"
+    text.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                    "property float z\nend_header\n1 2 3\n4 5 6\n")
+    assert_refused(run_tool("pc", "load", "f", text), str(text), "truncated", "3 points")
+
+
 def test_bad_settings_files(unchanged, run_tool, tmp_path):
     (tmp_path / "junk.json").write_text("{nope")
     assert_refused(run_tool("oct", "o1", "--load", tmp_path / "junk.json"), "not a settings file")

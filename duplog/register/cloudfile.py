@@ -51,11 +51,61 @@ def _check_header(path, ext):
             raise FileFormatError(f"{path} is not a point cloud: not PLY (no 'ply ... end_header' header)")
         if b"element vertex" not in head:
             raise FileFormatError(f"{path} is a PLY file without vertices: not a point cloud")
+        _check_ply_length(path, head)
     else:
         words = [ln.split(None, 1)[0] for ln in head.splitlines() if ln.strip() and not ln.startswith(b"#")]
         if b"FIELDS" not in words or b"DATA" not in words:
             raise FileFormatError(f"{path} is not a point cloud: not PCD (no FIELDS ... DATA header)")
     return head
+
+
+_PLY_SIZES = {"char": 1, "int8": 1, "uchar": 1, "uint8": 1, "short": 2, "int16": 2,
+              "ushort": 2, "uint16": 2, "int": 4, "int32": 4, "uint": 4, "uint32": 4,
+              "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _check_ply_length(path, head):
+    """A PLY must hold the points its header declares (open3d fills a short one with garbage).
+
+    Binary: checked when every element has fixed-size properties (no lists).
+    ASCII: checked when the vertices are the only element (one row a point).
+    """
+    end = head.find(b"end_header")
+    nl = head.find(b"\n", end)
+    if nl < 0:
+        return
+    lines = head[:end].decode("latin-1").splitlines()
+    if any(ln.split()[:2] == ["format", "ascii"] for ln in lines):
+        elements = [ln.split() for ln in lines if ln.split()[:1] == ["element"]]
+        if len(elements) == 1 and elements[0][1] == "vertex" and elements[0][2].isdigit():
+            points = int(elements[0][2])
+            with open(path, "rb") as fh:
+                fh.seek(nl + 1)
+                rows = sum(1 for row in fh if row.strip())
+            if rows < points:
+                raise FileFormatError(
+                    f"{path} is truncated: its header declares {points} points, the file "
+                    f"has {rows} rows of them: save or copy it again")
+        return
+    if not any(ln.split()[:2] == ["format", fmt] for ln in lines
+               for fmt in ("binary_little_endian", "binary_big_endian")):
+        return
+    need, count, points = nl + 1, 0, 0
+    for ln in lines:
+        w = ln.split()
+        if w[:1] == ["element"] and len(w) == 3 and w[2].isdigit():
+            count = int(w[2])
+            points = count if w[1] == "vertex" else points
+        elif w[:1] == ["property"] and len(w) == 3 and w[1] in _PLY_SIZES:
+            need += count * _PLY_SIZES[w[1]]
+        elif w[:1] == ["property"]:
+            return                          # a list or an unknown type: sizes vary
+    size = os.path.getsize(path)
+    if size < need:
+        raise FileFormatError(
+            f"{path} is truncated: its header declares {points} points in {need} bytes, "
+            f"the file has {size}: "
+            f"save or copy it again")
 
 
 def load_cloud(path):
