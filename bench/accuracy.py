@@ -87,6 +87,9 @@ def run_one(task):
     bp, br, _ = set_score(seen_bins, found_bins)
     d22_truth = set(split_d22(vis.visible_blocks()))
     sp, sr, _ = set_score(d22_truth, set(result.blocks))
+    # The thesis's way in the same run: step III's first optimum, then step IV.
+    from duplog import logic
+    plain = score(truth, logic.group_assembly(logic.group_blocks(result.bins)), vis=vis)
     step, iv_alone = None, None
     if not s.exact:
         step, iv_alone = first_failing_step(truth, vis, result)
@@ -100,6 +103,7 @@ def run_one(task):
         "bin_precision": bp, "bin_recall": br,
         "d22_precision": sp, "d22_recall": sr,
         "failing_step": step, "iv_alone": iv_alone,
+        "first_exact": plain.exact, "first_tp": plain.tp, "first_fp": plain.fp, "first_fn": plain.fn,
         "seconds": seconds, "steps": result.times,
     }
 
@@ -237,6 +241,15 @@ def report(rows, args, wall):
         lines.append(f"- noise level {lv}: exact {_rate(rs):.1%} of {len(rs)}; "
                      f"all visible: exact {_rate(vis):.1%} of {len(vis)}, block F1 "
                      f"{_f1(vis):.3f}; all scans block F1 {_f1(rs):.3f}")
+    lines += ["", "Steps III and IV run jointly: step III's tied groupings are judged by step IV "
+              "(duplog.scan.group_jointly). The thesis's way, step III's first optimum then "
+              "step IV, on the same bins in the same run:", ""]
+    for lv in sorted({r["level"] for r in rows}, key=_level_key):
+        rs = [r for r in rows if r["level"] == lv]
+        first = [{"tp": r["first_tp"], "fp": r["first_fp"], "fn": r["first_fn"]} for r in rs]
+        lines.append(f"- noise level {lv}: first optimum: exact "
+                     f"{sum(r['first_exact'] for r in rs) / len(rs):.1%}, block F1 {_f1(first):.3f}; "
+                     f"joint: exact {_rate(rs):.1%}, block F1 {_f1(rs):.3f}")
     lines += ["", "## By noise level", ""] + table(rows, "level", "noise level")
     for lv in sorted({r["level"] for r in rows}, key=_level_key):
         lines += ["", f"## By number of blocks, noise level {lv}", ""]

@@ -76,8 +76,61 @@ def group_assembly(blocks):
     return logic.group_assembly(blocks)
 
 
-def run_steps(percepts, capture=None, octree=None, refine=True):
-    """Steps I b to IV on percepts (view -> (xyz, rgb) camera mm); returns a ScanResult."""
+# Step III's ties: how many explanations to ask per colour query, and how many
+# combinations of tied explanations step IV may judge.
+TIES = 3
+MAX_COMBINATIONS = 16
+
+
+def group_jointly(bins, ties=TIES, max_combinations=MAX_COMBINATIONS):
+    """Steps III and IV, step III's ties broken by step IV: (blocks, assembly).
+
+    The thesis takes the first of equally probable groupings (3.4).  A block
+    whose back half is hidden leaves step III two windows with the same bins
+    seen (the true one, and one shifted onto visible empty space), and the
+    first is often the shifted one: step IV then finds it unsupported or
+    unpairable and drops it as noise.  Here step III is asked for its
+    ``ties`` best explanations per colour query (the knowledge base's
+    probabilities decide which are best); the explanations that tie with the
+    best (same probability) are combined, each combination is given to step
+    IV, and the combination whose assembly is most probable wins, the first
+    on a tie, so that without ties nothing changes.  Both steps' choices stay
+    ProbLog's: Python only compares their probabilities (P_III equal, so the
+    largest P_III * P_IV).
+    """
+    import itertools
+
+    from .logic import assembly_grouping, block_grouping, knowledge_base
+    from .representation import Block
+    kb3 = knowledge_base(block_grouping.KB_NAME)
+    kb4 = knowledge_base(assembly_grouping.KB_NAME)
+    first, steps = block_grouping.run(kb3, bins, k=ties)
+    options = []
+    for _colour, _layers, expl in steps:
+        if not expl:
+            continue
+        best = expl[0].probability
+        tied = [e for e in expl if e.probability >= best * (1.0 - 1e-9)]
+        options.append([[Block("d22", x, z, y, c) for x, z, y, c in e.with_functor("block")]
+                        for e in tied])
+    if all(len(o) == 1 for o in options):
+        return first, assembly_grouping.run(kb4, first)[0]
+    chosen = None
+    for combo in itertools.islice(itertools.product(*options), max_combinations):
+        blocks = sorted(set(b for part in combo for b in part), key=lambda b: (b.y, b.x, b.z, b.c))
+        assembly, expl = assembly_grouping.run(kb4, blocks)
+        p = expl[0].probability if expl else 0.0
+        if chosen is None or p > chosen[0] * (1.0 + 1e-9):
+            chosen = (p, blocks, assembly)
+    return chosen[1], chosen[2]
+
+
+def run_steps(percepts, capture=None, octree=None, refine=True, joint=True):
+    """Steps I b to IV on percepts (view -> (xyz, rgb) camera mm); returns a ScanResult.
+
+    ``joint``: break step III's ties by step IV (:func:`group_jointly`);
+    without it, steps III and IV run one after the other as in the thesis.
+    """
     from .integration import combine
     from .segmentation import segment
     from .settings import CaptureSettings, OctreeSettings
@@ -92,11 +145,15 @@ def run_steps(percepts, capture=None, octree=None, refine=True):
     bins = segment(cloud[0], cloud[1], octree)
     times["II segmentation"] = _lap(t)
     t = time.perf_counter()
-    blocks = group_blocks(bins)
-    times["III blocks"] = _lap(t)
-    t = time.perf_counter()
-    assembly = group_assembly(blocks)
-    times["IV assembly"] = _lap(t)
+    if joint:
+        blocks, assembly = group_jointly(bins)
+        times["III+IV joint"] = _lap(t)
+    else:
+        blocks = group_blocks(bins)
+        times["III blocks"] = _lap(t)
+        t = time.perf_counter()
+        assembly = group_assembly(blocks)
+        times["IV assembly"] = _lap(t)
     return ScanResult(percepts, cloud, bins, blocks, assembly, capture, corrections, times)
 
 

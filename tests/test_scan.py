@@ -88,3 +88,20 @@ def test_replay_source_in_f1_points_to_replay_flag(register, run_tool):
     from duplog.scan import capture_views
     with pytest.raises(UsageError, match="--replay"):
         capture_views(register, "f1")
+
+
+def test_joint_grouping_breaks_step_iii_ties_by_step_iv():
+    from duplog.logic import block_grouping, knowledge_base
+    from duplog.representation import Bin, Block
+    from duplog.scan import group_jointly
+    # a red 2x4 along z whose back half shows only its left column (the right
+    # one hidden): step III sees two equally good windows for that half
+    truth = Block("d24", 0, -4, 0, "r")
+    seen = [c for c in truth.bins() if c[1] < -2 or c[0] == 0]
+    bins = [Bin(x, z, y, "r") for x, z, y in seen]
+    _, steps = block_grouping.run(knowledge_base(block_grouping.KB_NAME), bins, k=3)
+    [(_, _, expl)] = steps
+    assert len(expl) >= 2 and expl[1].probability == pytest.approx(expl[0].probability)
+    blocks, assembly = group_jointly(bins)
+    assert assembly == [truth]
+    assert sorted(blocks) == sorted([Block("d22", 0, -4, 0, "r"), Block("d22", 0, -2, 0, "r")])
