@@ -7,7 +7,9 @@ pipes through:
 * step I b, integration: f, l, b, r -> p1 (duplog.integration.combine; pc);
 * step II, segmentation: p1 -> bin facts (duplog.segmentation.segment; filter);
 * step III, block grouping: bins -> 2x2 blocks, s1 (duplog.logic; form | probfilter);
-* step IV, assembly grouping: blocks -> d22/d24/d42, s2 (duplog.logic; form | probfilter).
+* step IV, assembly grouping: blocks -> d22/d24/d42, s2 (duplog.logic; form | probfilter);
+  by default step III's equally probable groupings are judged by step IV
+  (:func:`group_jointly`), where the thesis took the first.
 
 :func:`run_steps` runs I b to IV on percepts; :func:`simulate_and_scan` renders
 an assembly with the simulator first (the benchmark's and the demo's path);
