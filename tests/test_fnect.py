@@ -156,7 +156,7 @@ def test_bad_input_writes_nothing(setup, run_tool, tmp_path):
     _bad(run_tool, reg, "--capture", "f1", "--into", "f", "--source", "webcam:0", match="unknown capture source")
     _bad(run_tool, reg, "--capture", "f1", "--into", "nocloud", "--source", "sim:demo", match="nocloud")
     _bad(run_tool, reg, "-r", "f1", "--source", "kinect", match="no Kinect v1 camera on USB")
-    _bad(run_tool, reg, "--tilt", "40", match="out of range")
+    _bad(run_tool, reg, "--tilt", "40", match="--tilt 40: out of range")   # the user's sign, not the motor's
     _bad(run_tool, reg, "--led", "purple", match="unknown LED colour")
     _bad(run_tool, reg, "--capture", "f1", "--source", "sim:demo", match="--into")
     _bad(run_tool, reg, "f1", "--set", "source=webcam", match="unknown capture source")
@@ -191,6 +191,8 @@ def test_record_any_source(setup, run_tool, tmp_path):
     assert_same_frames(recording.read_recording(d)[:2], recording.read_recording(tmp_path / "again"))
     out = run_tool("fnect", "f1", "--record", tmp_path / "again", "--count", "1", "--source", f"replay:{d}")
     assert out.returncode == 2 and "already" in out.stderr
+    out = run_tool("fnect", "f1", "--record", tmp_path / "none", "--count", "0", "--source", f"replay:{d}")
+    assert out.returncode == 2 and "at least one frame" in out.stderr and not (tmp_path / "none").exists()
 
 
 def test_fnect_light_verbs_import_no_numpy(run_tool):
