@@ -296,3 +296,11 @@ def test_only_load_and_save_import_open3d(shared, monkeypatch, tmp_path):
     shared.cloud("p1").write(np.ones((10, 3)), np.ones((10, 3)))  # open3d refuses empty clouds
     assert "open3d" not in imported_heavy("pc", "show", "p1")
     assert "open3d" in imported_heavy("pc", "save", "p1", str(tmp_path / "x.ply"))
+
+
+@pytest.mark.parametrize("tool", ["datalab", "str", "oct", "vis", "pc"])
+def test_help_describes_the_tool(run_tool, tool):
+    """--help names what the tool does, never the polyglot's exec line."""
+    out = run_tool(tool, "--help")
+    assert out.returncode == 0 and f"usage: {tool}" in out.stdout
+    assert "DUPLOG_PYTHON" not in out.stdout and "exec" not in out.stdout, out.stdout
