@@ -10,7 +10,8 @@ default centred on the origin: ``d22(-1,-1,0,c)``) is enough:
 2. levelled by theta, the grid surface is the table or, where a plate lies on
    the table, the plate's top: the median height of the surface in a ring
    around the brick;
-3. the brick stands out above the surface: the x-extent of its top face
+3. the brick stands out above the surface (refused when much else does, or
+   when its top face is not a 2x2's width): the x-extent of its top face
    (symmetric, whatever the perspective) gives its centre's x, the median
    depth of its front face its front's z, and so its centre's z;
 4. the offsets put the brick's known place at its model position and add
@@ -134,6 +135,11 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
     hp = q[high]
     centre = np.median(hp[:, [0, 2]], axis=0)
     near = np.hypot(hp[:, 0] - centre[0], hp[:, 2] - centre[1]) < 1.2 * BRICK_SIDE
+    if near.sum() < 0.9 * len(hp):
+        raise CalibrationError(
+            f"more than the reference brick stands on the grid surface ({100 * (1 - near.mean()):.0f} % "
+            f"of what rises above it lies away from the brick): leave only the 2x2 brick there "
+            f"and capture again")
     hp = hp[near]
     centre = np.median(hp[:, [0, 2]], axis=0)
 
@@ -156,6 +162,10 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
             "the reference brick's top face is not seen: use a 2x2 brick without "
             "anything on it, in full view")
     x0, x1 = np.percentile(top[:, 0], [0.5, 99.5])
+    if not 0.75 * BRICK_SIDE <= x1 - x0 <= 1.25 * BRICK_SIDE:
+        raise CalibrationError(
+            f"the brick on the grid surface is {x1 - x0:.0f} mm wide, not a 2x2 ({BRICK_SIDE:.1f} mm): "
+            f"use a 2x2 brick, its side facing the Kinect, and capture again")
     xc = 0.5 * (x0 + x1)
     # Front face: below the top face, within the brick's x-extent, the nearest points.
     front = (hb > top_h - BRICK_HEIGHT + 4.0) & (hb < top_h - 4.0) & (np.abs(hp[:, 0] - xc) < 0.35 * BRICK_SIDE)

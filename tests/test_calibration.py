@@ -68,6 +68,24 @@ def test_no_brick_no_table():
         calibrate(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8))
 
 
+def _percept_of(facts, preset="clean"):
+    from duplog.capture import percept
+    from duplog.kinect.simulator import SimOptions, Simulator
+    frame = Simulator(parse_blocks(facts), SimOptions.preset(preset)).render("f", 0, placement=False)
+    return percept([frame], CaptureSettings().threshold)
+
+
+@pytest.mark.parametrize("facts,match", [
+    ("d22(-1,-1,0,r). d22(-5,-5,0,b).", "more than the reference brick"),   # a second brick
+    ("d42(-2,-1,0,r).", "not a 2x2"),                                        # a 2x4 brick
+])
+def test_not_a_reference_brick_alone(facts, match):
+    """A percept that is not the reference brick alone is refused, not calibrated 20-60 mm off."""
+    with pytest.raises(CalibrationError, match=match):
+        calibrate(*_percept_of(facts))
+    calibrate(*_percept_of("d22(-1,-1,0,r)."))           # the same set-up with the brick alone
+
+
 def test_calibrate_tool(register, run_tool):
     (xyz, rgb), opt = sim_calibration("default", seed=2)
     register.create("f", "pointcloud")
