@@ -227,7 +227,7 @@ def main():
 
     # The ratio: ours and the baseline alternate, so that both see the same machine load.
     ours_t, base_t, base_got = [], [], {}
-    for _ in range(1 if a.quick else 3):
+    for _ in range(1 if a.quick else 2):
         ours_t.append(median_ms(lambda: steps(kb3, kb4, bins), 1))
         base_t.append(median_ms(lambda: base_got.setdefault("r", baseline(bins, blocks)), 1))
     same = base_got["r"][1] == sorted(assembly)
@@ -235,8 +235,8 @@ def main():
     print(f"baseline, whole scene as one ProbLog program, solved by RC2 too: {mb:.0f} ms against ours {mo:.0f} ms"
           f" in the same rounds (same assembly: {same}); ratio {mb / mo:.1f}x (goal 30x)")
     TIMES.clear()
-    baseline(bins, blocks, maxsatz_timeout=20)
-    shown = ", ".join("> 20000 ms (killed)" if v is None else f"{v:.0f} ms" for v in TIMES)
+    baseline(bins, blocks, maxsatz_timeout=10)
+    shown = ", ".join("> 10000 ms (killed)" if v is None else f"{v:.0f} ms" for v in TIMES)
     print(f"baseline solved with ProbLog's bundled maxsatz instead, solver time for III, IV: {shown}")
     print(f"load average at the end: {os.getloadavg()[0]:.1f} (2 cores shared with other work)")
 
