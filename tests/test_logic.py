@@ -269,3 +269,35 @@ def test_round_trip_visible_bins_give_the_assembly_back(name):
     blocks = demo_blocks() if text is None else parse_blocks(text, kinds=("d22", "d24", "d42"), n=5)
     assert violations(blocks) == []
     assert srt(group_assembly(group_blocks(visible_bins(blocks)))) == srt(blocks)
+
+
+# --- a researcher changes the knowledge bases --------------------------------------------
+
+def test_changed_parameter_changes_the_grouping(tmp_path):
+    """The parameters at the head of the KB decide (and the static predicates follow them)."""
+    from duplog.logic.engine import KnowledgeBase
+
+    text = open(os.path.join(KB_DIR, "block_grouping.pl")).read()
+    assert "param(p_fp, 0.02)." in text
+    kb = tmp_path / "noisy.pl"
+    kb.write_text(text.replace("param(p_fp, 0.02).", "param(p_fp, 0.2)."))
+    noisy = KnowledgeBase(str(kb))
+    three = [Bin(x, z, y, "r") for (x, z, y) in CUBE[:3]]
+    five = [Bin(x, z, y, "r") for (x, z, y) in CUBE[:5]]
+    assert group_blocks(three) == [Block("d22", 0, 0, 0, "r")]
+    # With P_fp = 0.2: 0.95 * 0.2^5 < 0.2^3, three bins are noise now; five still a block.
+    assert group_blocks(three, kb=noisy) == []
+    assert group_blocks(five, kb=noisy) == [Block("d22", 0, 0, 0, "r")]
+
+
+def test_lifting_sr1_is_a_change_of_facts(tmp_path):
+    domain = open(os.path.join(KB_DIR, "domain.pl")).read()
+    assert "\nfixed_set.\n" in domain
+    lifted = tmp_path / "lifted.pl"
+    lifted.write_text(domain.replace("\nfixed_set.\n", "\n"))
+    pairs = []
+    for x0, z0 in ((-5, -5), (-5, -1), (-5, 3), (1, -5)):
+        pairs += [Block("d22", x0, z0, 0, "r"), Block("d22", x0 + 2, z0, 0, "r")]
+    got = group_assembly(pairs, kb=knowledge_base("assembly_grouping.pl", domain=str(lifted)))
+    # Without the fixed set every pair is kept; two d22 beat a 2x4 by the probabilities.
+    assert srt(got) == srt(pairs)
