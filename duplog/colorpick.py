@@ -26,6 +26,10 @@ from .settings import COLOUR_FIELDS, CaptureSettings, OctreeSettings
 # A picked colour this close (squared RGB distance) to another qualitative
 # colour makes the two hard to tell apart: warn.
 NEAR_OTHER = 3000
+# A spread (per-channel IQR of the bins' colours) above this means blocks of
+# more than one colour in view: one colour stays under 10 in the simulator's
+# presets and under 30 in its dim and bright rooms; red beside blue gives 50+.
+MIXED_SPREAD = 40
 
 
 @dataclass(frozen=True)
@@ -85,3 +89,8 @@ def too_close(octree, code, colour):
         if d < NEAR_OTHER:
             out.append(other)
     return out
+
+
+def mixed(pick):
+    """Whether a Pick's bins differ too much in colour to be blocks of one colour."""
+    return max(pick.spread) > MIXED_SPREAD

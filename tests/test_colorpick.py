@@ -83,6 +83,13 @@ def test_colorpick_tool(register, run_tool):
                  ("f", "o1", "r", "--capture", "nosuch")):
         out = run_tool("colorpick", *args)
         assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, (args, out.stderr)
+    # Blocks of two colours in view: a warning, beside the colour picked.
+    register.cloud("f").write(*percept(blocks_of("g")[:1] + blocks_of("b")[1:], opt))
+    out = run_tool("colorpick", "f", "o1", "g", "--dry-run")
+    assert out.returncode == 0 and "differ in colour" in out.stderr, out.stderr
+    register.cloud("f").write(*percept(blocks_of("g"), opt))
+    out = run_tool("colorpick", "f", "o1", "g", "--dry-run")
+    assert out.returncode == 0 and "warning" not in out.stderr, out.stderr
     register.settings("f1").update(ox=2000.0)        # not calibrated: nothing inside the grid
     out = run_tool("colorpick", "f", "o1", "r")
     assert out.returncode == 2 and "calibrate" in out.stderr
