@@ -395,7 +395,7 @@ def read_percepts(reg, views=VIEWS):
 
 
 def steps_through_register(reg, capture="f1", octree="o1", cloud="p1", blocks="s1",
-                           assembly="s2", refine=True, views=VIEWS):
+                           assembly="s2", refine=True, views=VIEWS, joint=True):
     """Steps I b to IV on the register's percepts, writing p1, o1's annex, s1 and s2.
 
     Returns the ScanResult.  Everything is computed before anything is
@@ -409,7 +409,7 @@ def steps_through_register(reg, capture="f1", octree="o1", cloud="p1", blocks="s
         # Open every target first: a missing structure fails before any work.
         targets = [reg.cloud(cloud), reg.string(blocks), reg.string(assembly)]
         try:
-            result = run_steps(read_percepts(reg, views), cap, octs, refine=refine)
+            result = run_steps(read_percepts(reg, views), cap, octs, refine=refine, joint=joint)
             targets[0].write(*result.cloud)
             ho.write_annex(format_facts(result.bins))
             targets[1].write(format_facts(result.blocks))
