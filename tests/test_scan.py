@@ -37,9 +37,13 @@ def test_library_scan_of_a_small_assembly():
     result = simulate_and_scan(SMALL, seed=5, level="default")
     assert sorted(result.assembly) == sorted(SMALL)
     assert all(b.kind == "d22" for b in result.blocks)
-    assert {"I a simulation", "I b integration", "II segmentation", "III blocks",
-            "IV assembly"} <= set(result.times)
+    assert {"I a simulation", "I b integration", "II segmentation", "III+IV joint"} <= set(result.times)
     assert score(SMALL, result.assembly).exact
+    # the thesis's way, one step after the other, on the same percepts
+    from duplog.scan import run_steps
+    first = run_steps(result.percepts, result.capture, joint=False)
+    assert {"III blocks", "IV assembly"} <= set(first.times)
+    assert sorted(first.assembly) == sorted(SMALL)
 
 
 def test_replay_of_a_simulated_recording(register, run_tool, tmp_path):
