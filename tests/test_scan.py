@@ -83,6 +83,11 @@ def test_scan_without_register(run_tool, monkeypatch):
     monkeypatch.setenv("DUPLOG_REGISTER", "nosuchregister_x")
     out = run_tool("scan")
     assert out.returncode == 2 and "datalab" in out.stderr
+    # output files are checked before anything else
+    out = run_tool("scan", "--ldr", "/nonexistent/dir/a.ldr")
+    assert out.returncode == 2 and "cannot write" in out.stderr and "Traceback" not in out.stderr
+    out = run_tool("scan", "--frames", "0")
+    assert out.returncode == 2 and out.stderr.count("\n") == 1
 
 
 def test_replay_source_in_f1_points_to_replay_flag(register, run_tool):
