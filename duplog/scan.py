@@ -359,11 +359,14 @@ def capture_views(reg, capture="f1", frames=None, prompt=None, views=VIEWS):
     from .kinect.sources import parse_source
     h, s = _read_settings(reg, capture, "capture")
     h.close()
-    kind, _arg = parse_source(s.source)
+    kind, arg = parse_source(s.source)
     if kind == "replay":
         raise UsageError(
             f"capture settings {capture} replay {s.source}: scan a recorded scan with "
             f"--replay DIR (DIR holding front/ left/ back/ right/)")
+    if kind == "kinect":
+        from .kinect import usb
+        usb.check_kinect(arg)        # before the user is asked to turn anything
     counts = {}
     for v in views:
         if kind == "kinect" and prompt is not None:

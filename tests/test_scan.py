@@ -114,3 +114,13 @@ def test_joint_grouping_breaks_step_iii_ties_by_step_iv():
     blocks, assembly = group_jointly(bins)
     assert assembly == [truth]
     assert sorted(blocks) == sorted([Block("d22", 0, -4, 0, "r"), Block("d22", 0, -2, 0, "r")])
+
+
+def test_live_kinect_missing_is_said_before_any_prompt(register, run_tool):
+    setup_structures(run_tool)
+    from duplog.settings import CaptureSettings
+    register.settings("f1").write(CaptureSettings(source="kinect"))
+    out = run_tool("scan", input="\n\n\n\n")
+    assert out.returncode == 2 and "Kinect" in out.stderr
+    assert "Turn" not in out.stderr and "press Enter" not in out.stderr
+    assert register.string("s2").read() == ""
