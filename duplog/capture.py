@@ -16,7 +16,7 @@ so a bad source or recording leaves the register as it was.
 import os
 import time
 
-from .errors import UsageError
+from .errors import UnknownStructureError, UsageError, WrongTypeError
 
 
 def percept(frames, threshold_mm):
@@ -125,7 +125,10 @@ def run_capture(reg, name="f1", count=None, source=None, loop=True, on_percept=N
         if s.running and runner_pid(h) is not None:
             raise UsageError(
                 f"a capture with {name} runs already (pid {runner_pid(h)}): stop it with fnect -s {name}")
-        cloud = reg.cloud(s.target)
+        try:
+            cloud = reg.cloud(s.target)
+        except (UnknownStructureError, WrongTypeError) as exc:
+            raise type(exc)(f"{name}'s target: {exc} (or: fnect {name} --set target=f)") from None
         src = open_source(s, loop=loop)
         n = 0
         try:

@@ -160,6 +160,12 @@ def test_bad_input_writes_nothing(setup, run_tool, tmp_path):
     _bad(run_tool, reg, "--led", "purple", match="unknown LED colour")
     _bad(run_tool, reg, "--capture", "f1", "--source", "sim:demo", match="--into")
     _bad(run_tool, reg, "f1", "--set", "source=webcam", match="unknown capture source")
+    target = reg.settings("f1").read().target
+    reg.settings("f1").update(target="f1")            # a target that is no point cloud
+    try:
+        _bad(run_tool, reg, "-r", "f1", "--source", "sim:demo", match="f1's target: structure 'f1' is a capture")
+    finally:
+        reg.settings("f1").update(target=target)
 
 
 def test_usb_verbs_without_a_kinect(run_tool):
