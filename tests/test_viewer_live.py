@@ -200,6 +200,10 @@ def test_dvis_bad_input_is_one_line_exit_2(register, run_tool, tmp_path):
                        capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 2 and "Xvfb" in r.stderr and "--screenshot" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+    # Without a display too, a name that is no visualization is told first.
+    r = subprocess.run([os.path.join(os.path.dirname(__file__), "..", "tools", "dvis"), "nosuch"],
+                       capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 2 and "no structure 'nosuch'" in r.stderr, r.stderr
     assert not os.path.exists(png)
     # Nothing in the register changed.
     assert register.settings("v1").read().running is False
