@@ -92,12 +92,22 @@ overlapping :- block(X1, Z1, L, C1), near(DX, DZ), X2 is X1 + DX, Z2 is Z1 + DZ,
 grouping :- \+ unexplained, \+ overlapping.
 """
 
+BASELINE_IV_SR1 = r"""
+too_many :- fixed_set, in_set(Brick, C, N), N1 is N + 1, chosen_at_least(N1, Brick, C, first).
+chosen_at_least(0, _, _, _).
+chosen_at_least(K, Brick, C, After) :-
+    K > 0, kind(Kind, _, _, Brick), block(Kind, X, Z, L, C),
+    B = b(Kind, X, Z, L), After @< B, K1 is K - 1, chosen_at_least(K1, Brick, C, B).
+"""
+
 BASELINE_IV_GEOMETRY = r"""
 gap(K, X, Z, L, C) :- tile(K, DX, DZ), X2 is X + DX, Z2 is Z + DZ, \+ cube(X2, Z2, L, C).
 fits(K, X, Z, L, C) :- cube(X, Z, L, C), kind(K, _, _, _), \+ gap(K, X, Z, L, C).
 part(K, X, Z, L, C, PX, PZ) :- fits(K, X, Z, L, C), tile(K, DX, DZ), PX is X + DX, PZ is Z + DZ.
-rests_on(X, Z, L, X2, Z2) :- cube(X, Z, L, _), L > 0, L1 is L - 1, cube(X2, Z2, L1, _),
+rests_on(X, Z, L, X2, Z2, L1) :- cube(X, Z, L, _), L > 0, L1 is L - 1, cube(X2, Z2, L1, _),
     abs(X - X2) < 2, abs(Z - Z2) < 2.
+shares(K1, X1, Z1, C1, K2, X2, Z2, C2, L) :- part(K1, X1, Z1, L, C1, PX, PZ), part(K2, X2, Z2, L, C2, PX, PZ),
+    b(K1, X1, Z1, C1) @< b(K2, X2, Z2, C2).
 clash(X1, Z1, X2, Z2, L) :- cube(X1, Z1, L, C1), cube(X2, Z2, L, C2), b(X1, Z1, C1) @< b(X2, Z2, C2),
     abs(X1 - X2) < 2, abs(Z1 - Z2) < 2.
 """
@@ -155,7 +165,11 @@ def baseline(bins, blocks, maxsatz_timeout=None):
     facts3 = "".join(f"bin({b.x},{b.z},{b.y},{b.c}).\n" for b in bins)
     found = baseline_solve(domain + BASELINE_III + facts3, "grouping", maxsatz_timeout)
     d22 = sorted(Block("d22", *args) for f, args in found if f == "block")
-    kb4 = open(os.path.join(KB_DIR, "assembly_grouping.pl")).read().replace("static(kind_probability, 2).", "")
+    kb4 = open(os.path.join(KB_DIR, "assembly_grouping.pl")).read()
+    for static in ("static(kind_probability, 2).", "static(levels, 1).", "static(level_below, 2)."):
+        kb4 = kb4.replace(static, "")
+    # The SR1 count without Python's numbering of the candidates.
+    kb4 = kb4[:kb4.index("too_many :-")] + BASELINE_IV_SR1 + kb4[kb4.index("% The query"):]
     facts4 = "".join(f"cube({b.x},{b.z},{b.y},{b.c}).\n" for b in d22)
     chosen = baseline_solve(domain + kb4 + BASELINE_IV_GEOMETRY + facts4, "assembly", maxsatz_timeout)
     assembly = sorted(Block(*args) for f, args in chosen if f == "block")

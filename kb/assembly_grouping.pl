@@ -33,7 +33,9 @@
 %   part(K, X, Z, L, C, PX, PZ). that block is made of the 2x2 block at (PX, PZ, L)
 %   shares(K1, X1, Z1, C1, K2, X2, Z2, C2, L).  two such candidate blocks of layer L
 %                                share a 2x2 block of R (first before second)
-%   rests_on(X, Z, L, X2, Z2).   cube (X2, Z2, L-1) lies under part of cube (X, Z, L)
+%   rests_on(X, Z, L, X2, Z2, L1).  cube (X2, Z2, L1), L1 = L - 1, lies under part of cube (X, Z, L)
+%   brick_candidate(Brick, C, I, K, X, Z, L).  candidate number I (from 0) of that
+%                                brick (kind/4 of the domain) and colour: fits(K, X, Z, L, C)
 %   clash(X1, Z1, X2, Z2, L).    two cubes of layer L overlap (hand-written input only)
 % The geometry facts are arithmetic on coordinates and the domain's tile/3
 % facts, done in Python (duplog/logic/assembly_grouping.py): ProbLog's grounder
@@ -84,12 +86,14 @@ clashing :- clash(X1, Z1, X2, Z2, L), kept(X1, Z1, L), kept(X2, Z2, L).
 % max_hangs bounds the chains of blocks hanging under hanging blocks.
 max_hangs(2).
 levels(K) :- max_hangs(M), between(0, M, K).
+level_below(K, K1) :- levels(K), K > 0, K1 is K - 1.
+static(levels, 1).
+static(level_below, 2).
 held_up(X, Z, 0, K) :- kept(X, Z, 0), levels(K).
 held_up(X, Z, L, K) :-
-    rests_on(X, Z, L, X2, Z2), kept(X, Z, L), L1 is L - 1, supported(X2, Z2, L1, K).
+    rests_on(X, Z, L, X2, Z2, L1), kept(X, Z, L), supported(X2, Z2, L1, K).
 held_up(X, Z, L, K) :-
-    levels(K), K > 0, K1 is K - 1, L2 is L + 1,
-    rests_on(X2, Z2, L2, X, Z), kept(X, Z, L), supported(X2, Z2, L2, K1).
+    level_below(K, K1), rests_on(X2, Z2, L2, X, Z, L), kept(X, Z, L), supported(X2, Z2, L2, K1).
 supported(X, Z, L, K) :- held_up(X, Z, L, K).
 supported(PX, PZ, L, K) :- other_tile(PX, PZ, L, QX, QZ), held_up(QX, QZ, L, K).
 % other_tile(PX, PZ, L, QX, QZ): a chosen block is made of both 2x2 blocks.
@@ -99,13 +103,13 @@ other_tile(PX, PZ, L, QX, QZ) :-
 floating :- max_hangs(M), cube(X, Z, L, _), L > 0, kept(X, Z, L), \+ supported(X, Z, L, M).
 
 % i, SR1: no more blocks of a brick and colour than the fixed set D holds.
-too_many :- fixed_set, in_set(Brick, C, N), N1 is N + 1, chosen_at_least(N1, Brick, C, first).
+too_many :- fixed_set, in_set(Brick, C, N), N1 is N + 1, chosen_at_least(N1, Brick, C, -1).
 % chosen_at_least(K, Brick, C, After): K blocks of that brick and colour are
-% chosen, each after the one before in the standard order of terms.
+% chosen, each numbered above the one before.
 chosen_at_least(0, _, _, _).
 chosen_at_least(K, Brick, C, After) :-
-    K > 0, kind(Kind, _, _, Brick), block(Kind, X, Z, L, C),
-    B = b(Kind, X, Z, L), After @< B, K1 is K - 1, chosen_at_least(K1, Brick, C, B).
+    K > 0, brick_candidate(Brick, C, I, Kind, X, Z, L), I > After,
+    block(Kind, X, Z, L, C), K1 is K - 1, chosen_at_least(K1, Brick, C, I).
 
 % The query: the most probable assembly S given R, C and P.
 assembly :- \+ unexplained, \+ shared, \+ clashing, \+ floating, \+ too_many.

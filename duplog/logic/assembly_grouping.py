@@ -25,11 +25,20 @@ def tiles_of(kb):
     return cached
 
 
-def query_facts(blocks, tiles=None):
+def bricks_of(kb):
+    """{kind: brick}: the domain's kind/4 facts."""
+    cached = getattr(kb, "_bricks", None)
+    if cached is None:
+        cached = kb._bricks = {kind: brick for kind, _, _, brick in kb.facts("kind", 4)}
+    return cached
+
+
+def query_facts(blocks, tiles=None, bricks=None):
     """The data facts of the assembly query (see the head of kb/assembly_grouping.pl).
 
     ``blocks``: d22 Blocks (x, z lowest bin, y layer); ``tiles``: {kind:
-    [(dx, dz)]}, the domain's tile/3 facts.  Returns [(functor, args)].
+    [(dx, dz)]}, the domain's tile/3 facts; ``bricks``: {kind: brick}, its
+    kind/4 facts.  Returns [(functor, args)].
     """
     cubes = sorted(set(blocks), key=lambda b: (b.y, b.x, b.z, b.c))
     for b in cubes:
@@ -47,6 +56,15 @@ def query_facts(blocks, tiles=None):
                 facts += [("part", (kind, b.x, b.z, b.y, b.c, px, pz)) for px, pz in parts]
                 for px, pz in parts:
                     owners.setdefault((px, pz, b.y), []).append((kind, b.x, b.z, b.c))
+    numbered = {}
+    for f, args in facts:
+        if f == "fits":
+            kind, x, z, y, c = args
+            brick = (bricks or {}).get(kind, kind)
+            i = numbered.setdefault((brick, c), [])
+            i.append(("brick_candidate", (brick, c, len(i), kind, x, z, y)))
+    for rows in numbered.values():
+        facts += rows
     pairs = set()
     for (px, pz, layer), cands in owners.items():
         cands = sorted(cands)
@@ -60,7 +78,7 @@ def query_facts(blocks, tiles=None):
     for b in cubes:
         for u in by_layer.get(b.y - 1, ()):
             if abs(b.x - u.x) < 2 and abs(b.z - u.z) < 2:
-                facts.append(("rests_on", (b.x, b.z, b.y, u.x, u.z)))
+                facts.append(("rests_on", (b.x, b.z, b.y, u.x, u.z, u.y)))
     for layer, row in by_layer.items():
         for i, a in enumerate(row):
             for b in row[i + 1:]:
@@ -73,7 +91,7 @@ def run(kb, blocks, k=1):
     """Step IV with knowledge base ``kb``: (assembly, [Explanation]) with up to k explanations."""
     if not blocks:
         return [], []
-    expl = kb.explain(GOAL, query_facts(blocks, tiles_of(kb)), k=k)
+    expl = kb.explain(GOAL, query_facts(blocks, tiles_of(kb), bricks_of(kb)), k=k)
     assembly = []
     if expl:
         assembly = [Block(kind, x, z, y, c) for kind, x, z, y, c in expl[0].with_functor("block")]

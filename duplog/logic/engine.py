@@ -273,7 +273,9 @@ def _best_explanations(dag, query, k):
                 wcnf.append([-i] + kids)
     wcnf.append([query])
     out = []
-    with RC2(wcnf) as rc2:
+    # Minicard as the oracle: with the default Glucose oracle this pysat build
+    # was seen to loop forever on a 70-variable instance (SR1 counting).
+    with RC2(wcnf, solver="mc") as rc2:
         while len(out) < k:
             model = rc2.compute()
             if model is None:
