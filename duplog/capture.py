@@ -17,6 +17,7 @@ import os
 import time
 
 from .errors import UnknownStructureError, UsageError, WrongTypeError
+from .register.runner import claim, runner_pid
 
 
 def percept(frames, threshold_mm):
@@ -70,21 +71,6 @@ def capture_percept(reg, name="f1", into="f", frames=None, source=None):
         h.close()
 
 
-def runner_pid(h):
-    """The pid of the live ``fnect -r`` that the settings' annex names, or None."""
-    text = h.read_annex()
-    if not text.startswith("pid "):
-        return None
-    try:
-        pid = int(text[4:].strip())
-        os.kill(pid, 0)
-    except (ValueError, ProcessLookupError):
-        return None
-    except PermissionError:
-        pass
-    return pid
-
-
 def stop_capture(reg, name="f1", wait=5.0):
     """Clear ``name``.running; wait up to ``wait`` s for the runner to finish.
 
@@ -132,7 +118,7 @@ def run_capture(reg, name="f1", count=None, source=None, loop=True, on_percept=N
         src = open_source(s, loop=loop)
         n = 0
         try:
-            h.write_annex(f"pid {os.getpid()}\n")
+            claim(h)
             h.update(running=True, fps=0.0)
             version = h.version
             threshold = s.threshold

@@ -265,6 +265,28 @@ def test_vis_r_starts_detached_windows_and_vis_s_stops_them(register, run_tool, 
                 os.kill(p, signal.SIGKILL)
 
 
+def test_a_killed_viewers_flag_does_not_block_the_next(register, run_tool, xvfb):
+    """SIGKILL leaves running=yes; vis -r and vis -s see that its viewer is dead."""
+    make(register)
+    pids = []
+    try:
+        for _ in range(2):
+            r = run_tool("vis", "-r", "v1")
+            assert r.returncode == 0, r.stderr
+            pids.append(int(re.search(r"pid (\d+)", r.stdout).group(1)))
+            os.kill(pids[-1], signal.SIGKILL)
+            wait_for(lambda: not alive(pids[-1]), 30, "the viewer to die")
+            assert register.settings("v1").read().running      # nobody cleared it
+        assert pids[0] != pids[1]
+        r = run_tool("vis", "-s", "v1")
+        assert r.returncode == 0 and "no viewer of v1 is running" in r.stdout, r.stdout
+        assert not register.settings("v1").read().running
+    finally:
+        for p in pids:
+            if alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
 def test_vis_r_reports_why_a_viewer_cannot_start(register, run_tool, xvfb):
     make(register)
     register.create("f1", "capture")

@@ -1,7 +1,9 @@
 """vis -r / vis -s: start a detached dvis process for visualization settings, and stop it.
 
 ``start_viewer`` checks what it can before spawning (the settings exist, no
-viewer of them runs already, a display exists), starts ``tools/dvis NAME`` in
+viewer of them runs already, a display exists; a running flag whose viewer,
+named in the settings' annex, is dead was left by a killed viewer and is
+cleared), starts ``tools/dvis NAME`` in
 a session of its own (so it outlives the shell's vis, and several run at
 once), and waits until the viewer has set the settings' running flag - or has
 died, in which case its one-line error becomes vis's.  ``stop_viewer`` clears
@@ -17,6 +19,7 @@ import tempfile
 import time
 
 from ..errors import ViewerError
+from ..register.runner import runner_pid
 from . import backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -30,12 +33,14 @@ def start_viewer(reg, name, extra_args=(), timeout=START_TIMEOUT, out=None):
     h = reg.settings(name, "visualization")
     try:
         rec = h.read()
-        if rec.running:
+        if rec.running and runner_pid(h) is not None:
             raise ViewerError(
-                f"{name} is shown by a viewer already: stop it first (tools/vis -s {name}); "
-                f"if none is open any more, clear the flag: tools/vis {name} --set running=no")
+                f"{name} is shown by a viewer already (pid {runner_pid(h)}): stop it first "
+                f"(tools/vis -s {name})")
         if "--screenshot" not in extra_args:
             backend.choose(False, env=dict(os.environ))     # no display: say so, start nothing
+        if rec.running:
+            h.update(running=False)         # the flag of a viewer that was killed
         args = [DVIS, name, "--register", reg.name, *extra_args]
         log = tempfile.TemporaryFile(mode="w+b")
         env = dict(os.environ, DUPLOG_REGISTER=reg.name)
@@ -67,6 +72,11 @@ def stop_viewer(reg, name, out=None):
     try:
         if not h.read().running:
             print(f"no viewer of {name} is running", file=out)
+            return 0
+        if runner_pid(h) is None:
+            h.update(running=False)
+            print(f"no viewer of {name} is running (its flag, left by a killed viewer, is cleared)",
+                  file=out)
             return 0
         h.update(running=False)
         print(f"viewer of {name} told to stop", file=out)

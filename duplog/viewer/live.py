@@ -22,6 +22,7 @@ every change).  A viewer that set ``running`` stops when someone clears it
 (``vis -s``), and clears it when it ends.
 """
 
+import os
 import signal
 import sys
 import time
@@ -30,6 +31,7 @@ from ..errors import (RegisterError, RepresentationError, TornWriteError, Unknow
                       ViewerError)
 from ..grid import DX, DY, DZ, VIEWS
 from ..register.paths import article
+from ..register.runner import claim, runner_pid
 from ..representation import Bin, parse_bins, parse_facts
 from .scene import DEFAULT_MAX_POINTS, FRAME_BUDGET, Scene
 
@@ -251,7 +253,8 @@ class Viewer:
         return False
 
     def mark_running(self):
-        """Set the running flag (vis -s clears it to stop this viewer)."""
+        """Set the running flag (vis -s clears it to stop this viewer), naming this process in the annex."""
+        claim(self.vis)
         self.record = self.vis.update(running=True)
         self.vis_version = self.vis.version
         self.owns_running = True
@@ -263,6 +266,8 @@ class Viewer:
             try:
                 if self.vis.read().running:
                     self.vis.update(running=False)
+                if runner_pid(self.vis) == os.getpid():
+                    self.vis.write_annex("")
             except (RegisterError, OSError, ValueError):
                 pass            # the register went away: nothing to clear
         for h in (self.target, self.vis):
