@@ -334,7 +334,7 @@ def test_sim_source_bad_assembly_is_one_clear_error(tmp_path):
     bad.write_text("d22(0,0,0,r). :- halt.\n")
     with pytest.raises(DuplogError) as info:
         SimSource.from_spec(f"sim:{bad}")
-    assert "\n" not in str(info.value)
+    assert "\n" not in str(info.value) and str(bad) in str(info.value)   # which file
     outside = tmp_path / "outside.pl"
     outside.write_text("d22(4,0,0,r).\n")                 # x 4..5 leaves grid G (CR1)
     with pytest.raises(DuplogError, match="outside grid G"):

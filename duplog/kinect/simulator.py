@@ -56,7 +56,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import FileFormatError, UsageError, ValidationError
+from ..errors import FileFormatError, RepresentationError, UsageError, ValidationError
 from ..grid import N, VIEW_ANGLES, VIEWS, view_rotation
 from ..settings import (DEFAULT_CAMERA_DISTANCE, DEFAULT_PUSH, DEFAULT_TILT, CaptureSettings,
                         Record, _f)
@@ -738,7 +738,10 @@ def load_assembly(spec):
             f"sim:FILE with d22/d24/d42 facts") from None
     except UnicodeDecodeError:
         raise FileFormatError(f"assembly file {spec} is not text: write d22/d24/d42 facts") from None
-    return parse_blocks(text, n=N)
+    try:
+        return parse_blocks(text, n=N)
+    except RepresentationError as exc:
+        raise type(exc)(f"assembly file {spec}: {exc}") from None
 
 
 def parse_options(assignments, base=None):
