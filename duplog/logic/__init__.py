@@ -4,7 +4,9 @@
   most probable explanation (problog_max) of a query;
 * :mod:`duplog.logic.block_grouping` - step III, algorithm 1 around kb/block_grouping.pl;
 * :mod:`duplog.logic.assembly_grouping` - step IV around kb/assembly_grouping.pl;
-* :mod:`duplog.logic.queries` - the query text that form writes and probfilter reads.
+* :mod:`duplog.logic.queries` - the query text that form writes and probfilter reads;
+* :mod:`duplog.logic.formats` - form's other rewrites (JSON, LDraw via duplog.ldraw);
+* :mod:`duplog.logic.probfilter` - what tools/probfilter prints, --explain included.
 
 ``group_blocks(bins)`` and ``group_assembly(blocks)`` run the steps in process
 with the default knowledge bases (loaded once per process).  Importing this

@@ -1,12 +1,14 @@
 """Step III, block grouping (thesis 5.2, algorithm 1): bins -> 2x2 blocks.
 
 Python does what algorithm 1 does around the knowledge base: it splits the bins
-into block layers (highest first) and colours (r, g, b, y), and for each part
-D' asks kb/block_grouping.pl for ``grouping`` given the blocks R found so far.
-It translates facts both ways: the bins into the query's data facts (with
-their geometry: columns, 2x2x2 windows, which windows overlap), the chosen
-``block`` facts into d22 records.  Which windows are blocks is the knowledge
-base's decision alone.
+into block layers and colours, and asks kb/block_grouping.pl for ``grouping``
+of each part D' given the blocks R found so far.  Block layers are
+independent (no block spans two), so the parts of one colour go into one query
+for all layers; the colours follow in SR2 order (r, g, b, y), each with the
+blocks of the colours before it as R (CR7).  Python translates facts both ways:
+the bins into the query's data facts (with their geometry: columns, 2x2x2
+windows, which windows overlap), the chosen ``block`` facts into d22 records.
+Which windows are blocks is the knowledge base's decision alone.
 
 Shapes: bins are :class:`duplog.representation.Bin` (x, z, y in bins); blocks
 are :class:`duplog.representation.Block` of kind d22 (x, z lowest bin, y the

@@ -19,7 +19,7 @@ this module keeps its meaning:
   weight -ln p(f).  It is solved exactly, in process, by RC2 (python-sat);
   ProbLog's own route, the bundled ``maxsatz`` binary, costs a process start
   per query (about 19 ms measured here) and gives the same optimum
-  (tests/test_logic_engine.py checks that on table 5.1's groupings);
+  (tests/test_logic.py checks that on table 5.1's groupings);
 * the k next best explanations (``--explain``) come from blocking each found
   set of facts and solving again, as ProbLog's k-best search does.
 
