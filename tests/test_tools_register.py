@@ -110,6 +110,7 @@ BAD = [
     (("oct", "o1", "--get", "nosuch"), ["unknown octree settings field"]),
     (("oct", "o1", "--set", "n=3", "--reset"), ["one of"]),
     (("oct",), ["give NAME"]),
+    (("oct", "--set", "t_minpoints=40", "o1"), ["'o1' is no FIELD=VALUE", "give NAME before --set"]),
     (("oct", "--change", "s1"), ["is a string, not an octree"]),
     # vis
     (("vis", "v1", "--set", "structure=9x"), ["invalid structure name"]),

@@ -49,6 +49,10 @@ def structure_name(p, a):
             p.error(f"two names: {name} and {a.change}")
         name = a.change
     if not name:
+        stray = [t for t in (a.set or []) if "=" not in t]
+        if stray:                       # "--set F=V NAME": --set took NAME as one of its values
+            p.error(f"{stray[0]!r} is no FIELD=VALUE: give NAME before --set "
+                    f"({p.prog} {stray[0]} --set FIELD=VALUE ...)")
         p.error("which settings? give NAME")
     return check_name(name)
 
