@@ -159,6 +159,8 @@ def test_bad_input_writes_nothing(setup, run_tool, tmp_path):
     _bad(run_tool, reg, "--tilt", "40", match="--tilt 40: out of range")   # the user's sign, not the motor's
     _bad(run_tool, reg, "--led", "purple", match="unknown LED colour")
     _bad(run_tool, reg, "--capture", "f1", "--source", "sim:demo", match="--into")
+    _bad(run_tool, reg, "--capture", "f1", "--into", "f", "--count", "3", match="--count goes with")
+    _bad(run_tool, reg, "-r", "f1", "--frames", "3", match="--frames goes with --capture")
     _bad(run_tool, reg, "f1", "--set", "source=webcam", match="unknown capture source")
     target = reg.settings("f1").read().target
     reg.settings("f1").update(target="f1")            # a target that is no point cloud
