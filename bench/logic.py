@@ -25,6 +25,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -142,17 +143,20 @@ def baseline_solve(program_text, goal, maxsatz_timeout=None):
                 return self.one()
         cnf = CNF.create_from(dag)
         cnf.add_constraint(TrueConstraint(q))
-        path = "/tmp/duplog_bench_logic.wcnf"
-        with open(path, "w") as f:
-            f.write(cnf.to_dimacs(weighted=int, semiring=ExplanationWeights()))
         from problog import root_path
         exe = root_path("problog", "bin", "linux", "maxsatz")
-        t = time.perf_counter()
-        try:
-            subprocess.run([exe, path], capture_output=True, timeout=maxsatz_timeout, check=False)
-            TIMES.append((time.perf_counter() - t) * 1e3)
-        except subprocess.TimeoutExpired:
-            TIMES.append(None)
+        # maxsatz appends to "resulttable" in its working directory: run it in
+        # a temporary directory that goes away afterwards.
+        with tempfile.TemporaryDirectory(prefix="duplog_bench_logic_") as tmp:
+            path = os.path.join(tmp, "baseline.wcnf")
+            with open(path, "w") as f:
+                f.write(cnf.to_dimacs(weighted=int, semiring=ExplanationWeights()))
+            t = time.perf_counter()
+            try:
+                subprocess.run([exe, path], capture_output=True, timeout=maxsatz_timeout, check=False, cwd=tmp)
+                TIMES.append((time.perf_counter() - t) * 1e3)
+            except subprocess.TimeoutExpired:
+                TIMES.append(None)
     return [(f, a) for f, a in best.facts]
 
 

@@ -82,8 +82,15 @@ def test_table_5_1_grouping_of_n_bins(n):
     assert (blocks != []) == (n >= 3)
 
 
-def test_explanation_agrees_with_problog_maxsat_route():
+def test_explanation_agrees_with_problog_maxsat_route(tmp_path, monkeypatch):
     """The in-process MaxSAT optimum equals ProbLog's own route: its CNF and the bundled maxsatz."""
+    import tempfile
+
+    # maxsatz appends to a file "resulttable" in its working directory, and
+    # ProbLog leaves its input .cnf files in the temporary directory: keep
+    # both in tmp_path, away from the user's and the repository's directories.
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     from problog.cnf_formula import CNF
     from problog.constraint import TrueConstraint
     from problog.evaluator import SemiringLogProbability
