@@ -158,8 +158,11 @@ def run_capture(reg, name="f1", count=None, source=None, loop=True, on_percept=N
         h.close()
 
 
-def record(source, directory, count, view="f", fps=30.0):
+def record(source, directory, count, view=None, fps=30.0):
     """Record ``count`` frames of ``source`` (CaptureSettings or a source string) to ``directory``.
+
+    ``view``: what a simulator renders (default: the view the settings'
+    target names, as fnect -r).
 
     Returns the number of frames written.  The recording replays through
     fakenect (kinect.recording.write_recording).

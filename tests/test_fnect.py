@@ -201,6 +201,16 @@ def test_record_any_source(setup, run_tool, tmp_path):
     assert out.returncode == 2 and "already" in out.stderr
     out = run_tool("fnect", "f1", "--record", tmp_path / "none", "--count", "0", "--source", f"replay:{d}")
     assert out.returncode == 2 and "at least one frame" in out.stderr and not (tmp_path / "none").exists()
+    # A simulator records the view f1's target names, as fnect -r renders it.
+    for target in ("f", "l"):
+        reg.settings("f1").update(target=target)
+        out = run_tool("fnect", "f1", "--record", tmp_path / f"sim_{target}", "--count", "1", "--source", "sim:demo")
+        assert out.returncode == 0, out.stderr
+    reg.settings("f1").update(target="f")
+    from duplog.kinect.simulator import SimSource
+    for target in ("f", "l"):
+        want = SimSource.from_spec("sim:demo", view=target, fps=1000).frame()
+        assert_same_frames([want], recording.read_recording(tmp_path / f"sim_{target}"))
 
 
 def test_fnect_light_verbs_import_no_numpy(run_tool):
