@@ -255,3 +255,35 @@ def test_concurrent_starts_make_one_daemon():
         assert len(pids) == 1 and Register.attach(name).pid == int(pids.pop())
     finally:
         stop_register(name)
+
+
+def test_a_daemon_dying_mid_request_is_no_register(tmp_path):
+    """A socket reset in the middle of a request (the daemon killed) is NoRegisterError, not a traceback."""
+    import socket
+    import threading
+
+    from duplog.register import client
+
+    path = str(tmp_path / "sock")
+    srv = socket.socket(socket.AF_UNIX)
+    srv.bind(path)
+    srv.listen(1)
+
+    def serve():                    # accept, leave the request unread, close: the client gets a reset
+        conn, _ = srv.accept()
+        time.sleep(0.2)
+        conn.close()
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+
+    class Paths:
+        socket = path
+        register = "gone"
+
+    try:
+        with pytest.raises(NoRegisterError, match="no register 'gone'"):
+            client._request(Paths, "LIST")
+    finally:
+        t.join(5)
+        srv.close()

@@ -154,6 +154,12 @@ def _request(paths, verb, *args):
     except socket.timeout:
         raise RegisterError(f"register {paths.register!r} does not answer: restart it "
                             f"(tools/datalab --stop; tools/datalab --start)") from None
+    except (BrokenPipeError, ConnectionResetError):
+        # The daemon went away mid-request (cli.run would take a BrokenPipeError
+        # for a closed stdout and exit 0).
+        if verb == "STOP":
+            return []
+        raise NoRegisterError(no_register_message(paths.register)) from None
     finally:
         sock.close()
     return protocol.decode_answer(buf)
