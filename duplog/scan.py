@@ -9,7 +9,7 @@ pipes through:
 * step III, block grouping: bins -> 2x2 blocks, s1 (duplog.logic; form | probfilter);
 * step IV, assembly grouping: blocks -> d22/d24/d42, s2 (duplog.logic; form | probfilter);
   by default step III's equally probable groupings are judged by step IV
-  (:func:`group_jointly`), where the thesis took the first.
+  (:func:`duplog.logic.joint.group_jointly`), where the thesis took the first.
 
 :func:`run_steps` runs I b to IV on percepts; :func:`simulate_and_scan` renders
 an assembly with the simulator first (the benchmark's and the demo's path);
@@ -78,53 +78,14 @@ def group_assembly(blocks):
     return logic.group_assembly(blocks)
 
 
-# Step III's ties: how many explanations to ask per colour query, and how many
-# combinations of tied explanations step IV may judge.
-TIES = 3
-MAX_COMBINATIONS = 16
+def group_jointly(bins):
+    """Steps III and IV, step III's ties judged by step IV: (blocks, assembly).
 
-
-def group_jointly(bins, ties=TIES, max_combinations=MAX_COMBINATIONS):
-    """Steps III and IV, step III's ties broken by step IV: (blocks, assembly).
-
-    The thesis takes the first of equally probable groupings (3.4).  A block
-    whose back half is hidden leaves step III two windows with the same bins
-    seen (the true one, and one shifted onto visible empty space), and the
-    first is often the shifted one: step IV then finds it unsupported or
-    unpairable and drops it as noise.  Here step III is asked for its
-    ``ties`` best explanations per colour query (the knowledge base's
-    probabilities decide which are best); the explanations that tie with the
-    best (same probability) are combined, each combination is given to step
-    IV, and the combination whose assembly is most probable wins, the first
-    on a tie, so that without ties nothing changes.  Both steps' choices stay
-    ProbLog's: Python only compares their probabilities (P_III equal, so the
-    largest P_III * P_IV).
+    The logic lives in :func:`duplog.logic.joint.group_jointly` (why, and who
+    decides, is said there); this is the scan's entry to it.
     """
-    import itertools
-
-    from .logic import assembly_grouping, block_grouping, knowledge_base
-    from .representation import Block
-    kb3 = knowledge_base(block_grouping.KB_NAME)
-    kb4 = knowledge_base(assembly_grouping.KB_NAME)
-    first, steps = block_grouping.run(kb3, bins, k=ties)
-    options = []
-    for _colour, _layers, expl in steps:
-        if not expl:
-            continue
-        best = expl[0].probability
-        tied = [e for e in expl if e.probability >= best * (1.0 - 1e-9)]
-        options.append([[Block("d22", x, z, y, c) for x, z, y, c in e.with_functor("block")]
-                        for e in tied])
-    if all(len(o) == 1 for o in options):
-        return first, assembly_grouping.run(kb4, first)[0]
-    chosen = None
-    for combo in itertools.islice(itertools.product(*options), max_combinations):
-        blocks = sorted(set(b for part in combo for b in part), key=lambda b: (b.y, b.x, b.z, b.c))
-        assembly, expl = assembly_grouping.run(kb4, blocks)
-        p = expl[0].probability if expl else 0.0
-        if chosen is None or p > chosen[0] * (1.0 + 1e-9):
-            chosen = (p, blocks, assembly)
-    return chosen[1], chosen[2]
+    from .logic.joint import group_jointly as joint
+    return joint(bins)
 
 
 def run_steps(percepts, capture=None, octree=None, refine=True, joint=True):

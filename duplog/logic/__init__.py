@@ -4,12 +4,15 @@
   most probable explanation (problog_max) of a query;
 * :mod:`duplog.logic.block_grouping` - step III, algorithm 1 around kb/block_grouping.pl;
 * :mod:`duplog.logic.assembly_grouping` - step IV around kb/assembly_grouping.pl;
+* :mod:`duplog.logic.joint` - steps III and IV jointly: step III's tied
+  groupings judged by the joint probability of steps III and IV (the scan's default);
 * :mod:`duplog.logic.queries` - the query text that form writes and probfilter reads;
 * :mod:`duplog.logic.formats` - form's other rewrites (JSON, LDraw via duplog.ldraw);
 * :mod:`duplog.logic.probfilter` - what tools/probfilter prints, --explain included.
 
-``group_blocks(bins)`` and ``group_assembly(blocks)`` run the steps in process
-with the default knowledge bases (loaded once per process).  Importing this
+``group_blocks(bins)``, ``group_assembly(blocks)`` and ``group_jointly(bins)``
+run the steps in process with the default knowledge bases (loaded once per
+process).  Importing this
 package imports no ProbLog; the first call does.
 """
 
@@ -43,3 +46,9 @@ def group_assembly(blocks, kb=None):
     from . import assembly_grouping
     assembly, _ = assembly_grouping.run(kb or knowledge_base(assembly_grouping.KB_NAME), blocks)
     return assembly
+
+
+def group_jointly(bins):
+    """Steps III and IV, step III's ties judged by step IV: (blocks, assembly); see duplog.logic.joint."""
+    from .joint import group_jointly as joint
+    return joint(bins)
