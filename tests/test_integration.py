@@ -136,6 +136,12 @@ def test_pc_combine(register, run_tool):
     for args in (("x",), ("f", "--capture", "nosuch"), ("f", "--into", "9bad")):
         out = run_tool("pc", "combine", *args)
         assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, args
+    for v in "flbr":                                  # nothing to combine: the error alone
+        register.cloud(v).clear()
+    out = run_tool("pc", "combine")
+    assert out.returncode == 2 and out.stderr.strip().splitlines() == [
+        "pc: error: all views are empty: capture f, l, b, r first (fnect --capture)"], out.stderr
+    assert register.cloud("p1").version == before
 
 
 def test_tool_chain_fnect_calibrate_pc_filter(register, run_tool):
