@@ -117,7 +117,8 @@ def calibrate_full(xyz, rgb, capture=None, brick=DEFAULT_BRICK, seed=0):
     tilt = math.degrees(math.atan2(-n[2], n[1]))
     roll = math.degrees(math.asin(max(-1.0, min(1.0, float(n[0])))))
     if abs(tilt) > 89.0:
-        raise CalibrationError(f"the table plane gives a tilt of {tilt:.1f} deg: is the Kinect level?")
+        raise CalibrationError(f"the table plane gives a tilt of {tilt:.1f} deg: is the Kinect level, "
+                               f"and the cloud a percept (camera coordinates, not p1)?")
     r = tilt_rotation(tilt)
     q = xyz @ r.T                                    # levelled, camera at the origin
     # Heights above the table plane itself (so that a leaning camera still
