@@ -208,6 +208,13 @@ def _tilt_state(raw):
     return (ax, ay, az), half / 2.0
 
 
+# How long a stream waits for a frame: the first comes after the
+# device (or the library standing in for it) has started its streams, which
+# takes seconds on a loaded machine; later ones come at 30 fps.
+FIRST_FRAME_TIMEOUT = 20.0
+FRAME_TIMEOUT = 5.0
+
+
 def _take(q, positions, cursor, timeout):
     """Next item of stream queue ``q`` mapped to its INDEX position, or None on timeout."""
     try:
@@ -241,7 +248,7 @@ def _serve_replay(lib, plan, w):
         want_d, want_v = f["d"], f["r"]
         # depth: pull until we reach the wanted line
         while pending_depth is None or pending_depth[0] < want_d:
-            got, dcur = _take(dq, dpos, dcur, timeout)
+            got, dcur = _take(dq, dpos, dcur, timeout if dcur else max(timeout, FIRST_FRAME_TIMEOUT))
             if got is None or got[0] == "error":
                 w.end(dropped + sum(1 for g in plan["frames"] if g["d"] >= want_d))
                 return
@@ -252,7 +259,8 @@ def _serve_replay(lib, plan, w):
         _, (dts, dbytes, _) = pending_depth
         pending_depth = None
         while video is None or video[0] < want_v:
-            got, vcur = _take(vq, vpos, vcur, timeout if video is None else min(timeout, 1.0))
+            got, vcur = _take(vq, vpos, vcur, max(timeout, FIRST_FRAME_TIMEOUT) if video is None
+                              else min(timeout, 1.0))
             if got is None or got[0] == "error":
                 break
             video = (got[0], got[1][1], got[1][0])
@@ -278,10 +286,11 @@ def _serve_live(lib, index, count, w, stop_library=True):
     n = 0
     try:
         while count is None or n < count:
+            wait = FRAME_TIMEOUT if n else FIRST_FRAME_TIMEOUT
             try:
-                item = dq.get(timeout=5.0)
+                item = dq.get(timeout=wait)
             except queue.Empty:
-                w.error(0, f"the Kinect (index {index}) sent no depth frame for 5 s: "
+                w.error(0, f"the Kinect (index {index}) sent no depth frame for {wait:.0f} s: "
                            f"unplug it and plug it in again")
                 return
             if item[0] == "error":
@@ -290,7 +299,7 @@ def _serve_live(lib, index, count, w, stop_library=True):
                 return
             while True:
                 try:
-                    v = vq.get(timeout=5.0 if video is None else 0.0)
+                    v = vq.get(timeout=FIRST_FRAME_TIMEOUT if video is None else 0.0)
                 except queue.Empty:
                     break
                 if v[0] == "error":
