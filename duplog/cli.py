@@ -26,14 +26,28 @@ def run(main, argv=None, prog=None):
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:
         sys.exit(130)
-    except BrokenPipeError:
-        # Downstream closed the pipe (``| head``): not an error of ours.
+    except BrokenPipeError as exc:
+        if not _stdout_closed():
+            print(f"{prog}: error: a pipe closed: {exc.strerror}", file=sys.stderr)
+            sys.exit(1)
+        # Downstream closed our standard output (``| head``): not an error of ours.
         try:
             sys.stdout = open(os.devnull, "w")
         except OSError:
             pass
         sys.exit(0)
     sys.exit(status or 0)
+
+
+def _stdout_closed():
+    """True when standard output is a pipe whose reader has gone."""
+    import select
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLERR)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def read_text_arg(value):

@@ -48,6 +48,17 @@ def view_rotation(alpha_deg):
     return ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
 
 
+def tilt_rotation(theta_deg):
+    """R of thesis 4.1.2: rotation about x by the camera tilt theta, as a 3x3 nested tuple.
+
+    y' = cos t y - sin t z, z' = sin t y + cos t z: brings camera axes (tilted
+    theta down) to the grid's axes.
+    """
+    t = math.radians(theta_deg)
+    c, s = math.cos(t), math.sin(t)
+    return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+
+
 def bin_of(x_mm, y_mm, z_mm):
     """The bin (bx, bz, by) holding a point in model coordinates (mm)."""
     return (math.floor(x_mm / DX), math.floor(z_mm / DZ), math.floor(y_mm / DY))

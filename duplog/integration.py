@@ -35,6 +35,7 @@ import numpy as np
 
 from .errors import EmptyCloudError, MissingViewError, VisionError
 from .grid import DX, DZ, VIEW_ANGLES, VIEWS, view_rotation
+from .grid import tilt_rotation as grid_tilt_rotation
 from .segmentation import Y_SCALE, check_cloud
 from .settings import DEFAULT_PUSH, CaptureSettings
 
@@ -45,10 +46,8 @@ REFINE_TURN_STEP = 0.25
 
 
 def tilt_rotation(theta_deg):
-    """R of thesis 4.1.2: rotation about x by theta, (3, 3) float64."""
-    t = math.radians(theta_deg)
-    c, s = math.cos(t), math.sin(t)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    """R of thesis 4.1.2 (grid.tilt_rotation): rotation about x by theta, (3, 3) float64."""
+    return np.array(grid_tilt_rotation(theta_deg))
 
 
 def correction_matrix(omega, y_scale=Y_SCALE):

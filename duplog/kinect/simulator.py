@@ -57,7 +57,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import FileFormatError, RepresentationError, UsageError, ValidationError
-from ..grid import N, VIEW_ANGLES, VIEWS, view_rotation
+from ..grid import N, VIEW_ANGLES, VIEWS, tilt_rotation, view_rotation
 from ..settings import (DEFAULT_CAMERA_DISTANCE, DEFAULT_PUSH, DEFAULT_TILT, CaptureSettings,
                         Record, _f)
 from . import camera
@@ -199,9 +199,7 @@ class CameraPose:
 
     def rotation(self):
         """(3, 3) float64 R(tilt): camera axes -> world axes (thesis 4.1.2's R)."""
-        t = math.radians(self.tilt)
-        c, s = math.cos(t), math.sin(t)
-        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+        return np.array(tilt_rotation(self.tilt))
 
     def offsets(self):
         """(ox, oy, oz): p_world = R (p_cam + o), without the push."""
