@@ -215,6 +215,8 @@ class KnowledgeBase:
             return []
         if node == 0:
             return [Explanation(1.0, ())]
+        if _acyclic(lf):
+            return _best_explanations(lf, node, k)
         dag = LogicDAG.create_from(lf)
         node = dict((str(n), i) for n, i, _ in dag.labeled()).get(goal)
         if node is None:
@@ -222,6 +224,20 @@ class KnowledgeBase:
         if node == 0:
             return [Explanation(1.0, ())]
         return _best_explanations(dag, node, k)
+
+
+def _acyclic(lf):
+    """Whether a ground formula has no cycles: every node refers to earlier nodes only.
+
+    A formula grounded from rules without recursion through it (kb/*.pl as
+    written) is; then LogicDAG's cycle breaking would only copy it.
+    """
+    for i, node, ntype in lf:
+        if ntype != "atom":
+            for c in node.children:
+                if c is not None and abs(c) >= i:
+                    return False
+    return True
 
 
 def _best_explanations(dag, query, k):
