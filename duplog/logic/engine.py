@@ -9,8 +9,12 @@ this module keeps its meaning:
   prepared by ``DefaultEngine().prepare`` once; every query extends that clause
   database with its data facts (``ClauseDB.extend``), so the rules are never
   parsed or prepared again;
-* ProbLog grounds the query goal into a propositional formula (LogicFormula,
-  cycles broken by LogicDAG, so recursive rules keep their least-model meaning);
+* ProbLog grounds the query goal into a propositional formula (LogicFormula).
+  The knowledge bases are written so that it has no cycles (each node refers
+  to earlier nodes only), and then it is encoded as it is; a formula with
+  cycles (a KB recursing through probabilistic facts) is first given to
+  LogicDAG, which breaks them so that recursive rules keep their least-model
+  meaning;
 * the explanation is the set of probabilistic facts S that makes the goal true
   and has the largest product of probabilities of the facts in S; facts outside
   S cost nothing (unlike ProbLog 2's ``mpe``, which also multiplies 1 - p of
