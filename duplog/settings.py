@@ -286,9 +286,18 @@ SETTINGS_TYPES = {c.TYPE: c for c in (CaptureSettings, OctreeSettings, Visualiza
 
 # --- files ------------------------------------------------------------------
 
+def _settings_format(path):
+    """"toml" or "json" by the file's suffix; any other suffix is refused."""
+    p = str(path).lower()
+    for fmt in ("toml", "json"):
+        if p.endswith("." + fmt):
+            return fmt
+    raise FileFormatError(f"{path}: settings files are .json or .toml: name it so")
+
+
 def save_settings(record, path):
-    """Write a record to ``path``: TOML for ``.toml``, JSON otherwise."""
-    if str(path).endswith(".toml"):
+    """Write a record to ``path`` (``.json`` or ``.toml``), atomically."""
+    if _settings_format(path) == "toml":
         text = _to_toml(record)
     else:
         text = json.dumps({"type": record.TYPE, **record.to_dict()}, indent=2, sort_keys=True) + "\n"
@@ -300,13 +309,14 @@ def save_settings(record, path):
 
 def load_settings(path, expected=None):
     """Read a record from a JSON or TOML file; ``expected`` is a record class."""
+    fmt = _settings_format(path)
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
     except OSError as exc:
         raise FileFormatError(f"cannot read settings file {path}: {exc.strerror}") from None
     try:
-        if str(path).endswith(".toml"):
+        if fmt == "toml":
             import tomllib
             d = tomllib.loads(raw.decode())
         else:

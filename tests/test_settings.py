@@ -56,3 +56,12 @@ def test_names(bad):
     with pytest.raises(ValidationError):
         check_name(bad)
     assert check_name("p1") == "p1"
+
+
+def test_other_suffixes_are_refused(tmp_path):
+    with pytest.raises(FileFormatError, match=".json or .toml"):
+        save_settings(OctreeSettings(), tmp_path / "o1.yaml")
+    assert not (tmp_path / "o1.yaml").exists()
+    (tmp_path / "o1.txt").write_text("{}")
+    with pytest.raises(FileFormatError, match=".json or .toml"):
+        load_settings(tmp_path / "o1.txt")
