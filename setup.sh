@@ -43,13 +43,27 @@ install_venv() {
     fi
     say "creating the virtual environment in .venv (numpy, posix-ipc, pyusb, open3d-cpu, problog, pyvista, pytest)"
     [ -x "$PY" ] || python3 -m venv "$VENV"
-    local log="$VENV/pip.log"
+    local log="$VENV/pip.log" reqs="$VENV/requirements.txt"
+    # The dependencies are pyproject.toml's; the project itself goes on the
+    # venv's path as a plain .pth line (the working tree, as an editable
+    # install would, but without the import hook that setuptools' editable
+    # installs add to every interpreter start: 40 ms of each tool's start-up).
+    "$PY" - "$HERE/pyproject.toml" > "$reqs" <<'PYEOF'
+import sys, tomllib
+project = tomllib.load(open(sys.argv[1], "rb"))["project"]
+print("\n".join(project["dependencies"] + project["optional-dependencies"]["test"]))
+PYEOF
     if ! { "$PY" -m pip install --disable-pip-version-check --upgrade pip &&
-           "$PY" -m pip install --disable-pip-version-check -e "$HERE[test]"; } >"$log" 2>&1; then
+           "$PY" -m pip install --disable-pip-version-check -r "$reqs"; } >"$log" 2>&1; then
         tail -n 20 "$log" >&2
         say "pip failed: see $log"
         exit 1
     fi
+    local site
+    site="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+    "$PY" -m pip uninstall -y -q duplog >/dev/null 2>&1 || true   # an earlier editable install
+    rm -f "$site"/__editable__*duplog* "$site"/duplog-repo.pth
+    echo "$HERE" > "$site/duplog-repo.pth"
     echo "$want" > "$stamp"
 }
 
