@@ -2,8 +2,8 @@
 %
 % Bins -> 2x2 blocks.  Algorithm 1 asks, per block layer and colour,
 % mostLikelyGrouping(D', R): the grouping of the bins D' of that layer and
-% colour given the blocks R found before; here "grouping" answers it for one
-% colour in all layers at once.  The answer is problog_max's:
+% colour given the blocks R found before; here "grouping" answers it for a
+% group of those bins that no 2x2 window joins to others.  The answer is problog_max's:
 % the single most probable explanation, i.e. the set of probabilistic facts
 % below that makes "grouping" true with the largest product of probabilities
 % (facts not used cost nothing).  ProbLog 2 has no problog_max; probfilter
@@ -27,9 +27,12 @@
 %
 % The data of a query (added by probfilter from the query's bins, never
 % written here; coordinates in bins, see duplog/logic/block_grouping.py).
-% One query answers algorithm 1's mostLikelyGrouping(D', R) for one colour C
-% in every block layer L that has bins of it (layers are independent: no
-% block reaches across two), after the colours before C:
+% One query answers algorithm 1's mostLikelyGrouping(D', R) for a group of the
+% bins D' of colour C in a block layer L, after the colours before C: a group
+% that no window joins to other bins (columns 3 or more bins apart share no
+% window and no overlap), so the grouping of D' is the union of its groups'
+% groupings and its probability their product (Python combines them; the
+% rules below hold for any set of groups and layers in one query as well):
 %   group(L, C).              the query holds D' of block layer L (bins y = 2L, 2L+1), colour C
 %   column(X, Z, L, N).       column (X, Z) of layer L holds N (1 or 2) bins of D'
 %   window(X, Z, L, N, T).    the 2x2x2 window with lowest bin (X, Z, 2L) holds N bins

@@ -2,10 +2,13 @@
 
 Python does what algorithm 1 does around the knowledge base: it splits the bins
 into block layers and colours, and asks kb/block_grouping.pl for ``grouping``
-of each part D' given the blocks R found so far.  Block layers are
-independent (no block spans two), so the parts of one colour go into one query
-for all layers; the colours follow in SR2 order (r, g, b, y), each with the
-blocks of the colours before it as R (CR7).  Python translates facts both ways:
+of each part D' given the blocks R found so far; the colours follow in SR2
+order (r, g, b, y), each with the blocks of the colours before it as R (CR7).
+A part is asked per independent group of its bins (no 2x2 window joins them,
+:func:`components`): the most probable grouping of D' is the union of the
+groups' most probable groupings, so nothing changes but the size of each
+ground program, and a scan after a change grounds only the groups that
+changed (the knowledge base remembers answers by their data facts).  Python translates facts both ways:
 the bins into the query's data facts (with their geometry: columns, 2x2x2
 windows, which windows overlap), the chosen ``block`` facts into d22 records.
 Which windows are blocks is the knowledge base's decision alone.
@@ -103,10 +106,12 @@ def run(kb, bins, k=1):
 def run_queries(kb, parts, k=1):
     """Algorithm 1 over given parts [(layer, colour, bins)].
 
-    Layers are independent (no block spans two), so the parts of one colour
-    are asked together, one query per colour in SR2 order (r, g, b, y): the
-    blocks found for earlier colours in a layer (R) are the context of the
-    later ones (CR7).  Returns (blocks, [(colour, layers, [Explanation])]).
+    The colours follow in SR2 order (r, g, b, y): the blocks found for
+    earlier colours in a layer (R) are the context of the later ones (CR7).
+    Within a colour, layers are independent (no block spans two) and so are
+    groups of bins far apart (:func:`components`): each is one query, and
+    their explanations are combined into the colour's.  Returns (blocks,
+    [(colour, layers, [Explanation])]), one entry per colour.
     """
     found = []
     steps = []
@@ -118,9 +123,70 @@ def run_queries(kb, parts, k=1):
     for colour in sorted(by_colour, key=order.get):
         layer_parts = sorted(by_colour[colour], key=lambda lp: -lp[0])
         taken = {layer: ground_columns(found, layer) for layer, _ in layer_parts}
-        expl = kb.explain(GOAL, query_facts(colour, layer_parts, taken, worth), k=k)
+        expl = _explain_components(kb, colour, layer_parts, taken, worth, k)
         steps.append((colour, [layer for layer, _ in layer_parts], expl))
         if expl:
             for x, z, l, c in expl[0].with_functor("block"):
                 found.append(Block("d22", x, z, l, c))
     return sorted(set(found), key=lambda b: (b.y, b.x, b.z, b.c)), steps
+
+
+
+def components(bins):
+    """Bins of one layer and colour, split into groups that no 2x2 window or overlap joins.
+
+    Two columns 3 or more bins apart (along x or z) lie in no common window,
+    and no window over one overlaps a window over the other (windows overlap
+    when their lowest bins are less than 2 apart), so groups of columns
+    further apart than that are independent groupings.  Returns [bins] per
+    group, sorted.
+    """
+    cols = sorted({(b.x, b.z) for b in bins})
+    root = {c: c for c in cols}
+
+    def find(c):
+        while root[c] != c:
+            root[c] = root[root[c]]
+            c = root[c]
+        return c
+    for i, a in enumerate(cols):
+        for b in cols[i + 1:]:
+            if b[0] - a[0] > 2:
+                break
+            if abs(a[1] - b[1]) <= 2:
+                root[find(a)] = find(b)
+    groups = {}
+    for b in bins:
+        groups.setdefault(find((b.x, b.z)), []).append(b)
+    return [sorted(g) for _, g in sorted(groups.items())]
+
+
+def _explain_components(kb, colour, layer_parts, taken, worth, k):
+    """The k best groupings of one colour query, asked component by component.
+
+    The grouping query is a conjunction over columns and overlapping pairs of
+    windows, and two components share neither, so the most probable grouping
+    of the colour is the union of the components' most probable groupings and
+    its probability their product; the k best are the k most probable
+    combinations of the components' k best (first explanations first on a
+    tie).  Each component is one query to the knowledge base (and its memo):
+    a scan after a change grounds only the components that changed.
+    """
+    import heapq
+
+    from .engine import Explanation
+
+    per = []
+    for layer, bins in layer_parts:
+        for group in components(bins):
+            expl = kb.explain(GOAL, query_facts(colour, [(layer, group)], taken, worth), k=k)
+            if not expl:
+                return []
+            per.append(expl)
+    combos = [(1.0, ())]
+    for expl in per:
+        combos = heapq.nlargest(
+            k, ((p * e.probability, picked + (j,)) for p, picked in combos for j, e in enumerate(expl)),
+            key=lambda t: t[0])
+    return [Explanation(p, tuple(sorted(f for e, j in zip(per, picked) for f in e[j].facts)))
+            for p, picked in combos]
