@@ -8,7 +8,8 @@ surface (bins with a face open sideways or up), as a scan sees them.
 
 * warm: steps III and IV in one process, KBs loaded, every query grounded
   (the answer memo cleared before each run); median of runs.  Also the memo-hot
-  repeat (the same scan again).
+  repeat (the same scan again) and a scan after a change (one block taken
+  off, the first scan's answers remembered).
 * cold: the whole pipe through the tools, form | probfilter III | form |
   probfilter IV, four processes; median of runs.  ProbLog's import time is
   measured separately.
@@ -203,6 +204,18 @@ def main():
     hot = median_ms(lambda: steps(kb3, kb4, bins, memo=True), runs)
     print(f"warm, every query grounded: step III {t3:.0f} ms, step IV {t4:.0f} ms, both {warm:.0f} ms (goal < 150)")
     print(f"warm, the same scan again (answer memo): {hot:.1f} ms")
+    # A scan after a change: one block taken off (every way that leaves a valid
+    # assembly), the answers of the first scan remembered: step III grounds
+    # only the groups of bins that changed.
+    from duplog.assembly import violations
+    changed = [nine[:i] + nine[i + 1:] for i in range(len(nine)) if not violations(nine[:i] + nine[i + 1:])]
+    rescan = []
+    for v in changed:
+        steps(kb3, kb4, bins)
+        vb = visible_bins(v)
+        rescan.append(median_ms(lambda: steps(kb3, kb4, vb, memo=True), 1))
+    print(f"warm, a scan after one block is taken off ({len(changed)} ways; the first scan's answers remembered):"
+          f" {statistics.median(rescan):.0f} ms")
 
     bare = median_ms(lambda: subprocess.run([sys.executable, "-c", "pass"], check=True), 3)
     imp = median_ms(lambda: subprocess.run(
