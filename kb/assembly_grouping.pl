@@ -31,6 +31,8 @@
 %                                with lowest bin (X, Z) in layer L (constraints v, vi:
 %                                CR2, CR3; the tiles are the tile/3 facts of the domain)
 %   part(K, X, Z, L, C, PX, PZ). that block is made of the 2x2 block at (PX, PZ, L)
+%   tiles_with(K, X, Z, L, C, PX, PZ, QX, QZ).  that block is made of the two
+%                                different 2x2 blocks at (PX, PZ, L) and (QX, QZ, L)
 %   shares(K1, X1, Z1, C1, K2, X2, Z2, C2, L).  two such candidate blocks of layer L
 %                                share a 2x2 block of R (first before second)
 %   rests_on(X, Z, L, X2, Z2, L1).  cube (X2, Z2, L1), L1 = L - 1, lies under part of cube (X, Z, L)
@@ -98,8 +100,7 @@ supported(X, Z, L, K) :- held_up(X, Z, L, K).
 supported(PX, PZ, L, K) :- other_tile(PX, PZ, L, QX, QZ), held_up(QX, QZ, L, K).
 % other_tile(PX, PZ, L, QX, QZ): a chosen block is made of both 2x2 blocks.
 other_tile(PX, PZ, L, QX, QZ) :-
-    part(K, X, Z, L, C, PX, PZ), block(K, X, Z, L, C),
-    part(K, X, Z, L, C, QX, QZ), b(QX, QZ) \= b(PX, PZ).
+    tiles_with(K, X, Z, L, C, PX, PZ, QX, QZ), block(K, X, Z, L, C).
 floating :- max_hangs(M), cube(X, Z, L, _), L > 0, kept(X, Z, L), \+ supported(X, Z, L, M).
 
 % i, SR1: no more blocks of a brick and colour than the fixed set D holds.

@@ -54,6 +54,8 @@ def query_facts(blocks, tiles=None, bricks=None):
             if all((px, pz, b.y, b.c) in have for px, pz in parts):
                 facts.append(("fits", (kind, b.x, b.z, b.y, b.c)))
                 facts += [("part", (kind, b.x, b.z, b.y, b.c, px, pz)) for px, pz in parts]
+                facts += [("tiles_with", (kind, b.x, b.z, b.y, b.c) + p + q)
+                          for p in parts for q in parts if p != q]
                 for px, pz in parts:
                     owners.setdefault((px, pz, b.y), []).append((kind, b.x, b.z, b.c))
     numbered = {}
