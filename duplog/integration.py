@@ -267,12 +267,34 @@ def column_counts(p):
     return cnt[inv]
 
 
-def front_faces(p, min_column=8, counts=None):
+def front_faces(p, min_column=8, counts=None, spot=(2.0, 4.0), min_extent=8.0, min_points=5):
     """The points of p (levelled, push taken off) on vertical faces: (k, 3).
 
-    counts: column_counts(p), if already at hand."""
-    counts = column_counts(p) if counts is None else counts
-    return p[(p[:, 1] > 3.0) & (counts >= min_column)]
+    A point is on a face when the spot of ``spot`` mm (x, z) it stands on
+    holds at least ``min_points`` points spanning at least ``min_extent`` mm
+    in height: a face stacks its points over its height, a horizontal
+    surface (top faces, stud tops) spans at most the studs' 4.4 mm.  The
+    spot is deeper (z) than wide, so that depth noise (2 to 3 mm on the hard
+    preset) does not scatter a face's points over many spots.
+    (``min_column`` and ``counts`` are kept for callers of the 1 mm raster
+    rule; ``counts`` given, that rule is used.)
+    """
+    if counts is not None:
+        return p[(p[:, 1] > 3.0) & (counts >= min_column)]
+    p = p[p[:, 1] > 3.0]
+    if len(p) == 0:
+        return p
+    ix = np.floor(p[:, 0] / spot[0]).astype(np.int64)
+    iz = np.floor(p[:, 2] / spot[1]).astype(np.int64)
+    key = (ix + 4096) * 8192 + (iz + 4096)
+    uniq, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    lo = np.full(len(uniq), np.inf)
+    hi = np.full(len(uniq), -np.inf)
+    np.minimum.at(lo, inv, p[:, 1])
+    np.maximum.at(hi, inv, p[:, 1])
+    good = (cnt >= min_points) & (hi - lo >= min_extent)
+    return p[good[inv]]
 
 
 def stud_tops(p, camera, below=0.4, above=1.5, max_column=4, counts=None):
@@ -310,7 +332,7 @@ def lattice_offset(values, period, phase=0.0):
     return mean / (2 * math.pi) * period
 
 
-def estimate_shift(studs, faces, min_points=40):
+def estimate_shift(studs, faces, min_points=12):
     """The shift (sx, sz) mm that puts a view on the lattice of grid G.
 
     studs: (k, 3) stud-top points (their centres belong on bin centres);
@@ -331,6 +353,12 @@ def estimate_shift(studs, faces, min_points=40):
     return sx, sz
 
 
+# The turn is read from the faces' points alone when there are this many:
+# the top faces' and studs' points, spread over (x, z), only blur the peaks.
+TURN_MIN_FACE_POINTS = 200
+TURN_SMALL_VIEW = 3000
+
+
 def refine_view(q, capture, studs=False):
     """The Correction (turn, shift) that lines one levelled view up with grid G.
 
@@ -339,18 +367,20 @@ def refine_view(q, capture, studs=False):
     With ``studs``, returns (Correction, stud-top points (k, 3) corrected, in
     the view's frame).
     """
-    turn = estimate_turn(q)
     r = tilt_rotation(capture.tilt)
     unpush = -r @ np.array([0.0, 0.0, DEFAULT_PUSH])
     cam = r @ np.array([capture.ox, capture.oy, capture.oz]) + unpush
     p = _above_table(q) + unpush.astype(np.float32)
+    faces = front_faces(p)
+    small = len(p) < TURN_SMALL_VIEW and len(faces) >= TURN_MIN_FACE_POINTS
+    turn = estimate_turn(faces if small else q)
     if turn:
         yaw = yaw_rotation(turn)
         p = p @ yaw.T.astype(np.float32)
         cam = yaw @ cam
     counts = column_counts(p)
     tops = stud_tops(p, cam, counts=counts)
-    sx, sz = estimate_shift(tops, front_faces(p, counts=counts))
+    sx, sz = estimate_shift(tops, front_faces(p))
     fix = Correction(turn, sx, sz)
     if studs:
         return fix, tops + np.array([sx, 0.0, sz])
@@ -359,6 +389,8 @@ def refine_view(q, capture, studs=False):
 
 # A lattice shift beyond this share of a bin may be the wrap of a larger one.
 WRAP_ZONE = 0.3
+# A whole-bin move needs this ratio of overlapping points (plus 10).
+OVERLAP_GAIN = 1.1
 
 
 def _stud_cells(tops, view, min_points=3):
@@ -388,45 +420,60 @@ def _agreement(cells, others, k):
     return score
 
 
+OVERLAP_VOXEL = 4.0               # mm, the raster on which views are compared
+
+
+def _voxel_keys(xyz, voxel=OVERLAP_VOXEL):
+    """(n,) int64 keys of the voxels of (n, 3) points."""
+    k = np.floor(np.asarray(xyz, np.float64) / voxel).astype(np.int64) + 2048
+    return (k[:, 0] * 4096 + k[:, 1]) * 4096 + k[:, 2]
+
+
+def _overlap(points, others_keys, shift):
+    """How many of a view's points (octree coordinates) fall, moved by shift (model mm), in
+    voxels the other views fill."""
+    return int(np.isin(_voxel_keys(points + np.asarray(shift, np.float32)), others_keys).sum())
+
+
 def refine_views(levelled, capture):
     """Per view, the Correction of :func:`refine_view`, then whole bins settled against the others.
 
     levelled: view -> (q, rgb).  The lattice gives a view's shift only within
     half a bin; a view moved farther snaps to the neighbouring bin.  So each
-    view's map of stud layers (for each bin (x, z), the highest layer whose
-    stud tops it sees) is compared with the other views' at whole-bin
-    offset along an axis where the lattice's shift is near the wrap (more
-    than WRAP_ZONE of a bin, one bin the other way): bins with the same
-    layer count for an offset, bins with another layer against it.  A view
-    moves by whole bins when an offset beats staying by at least two.
+    view's points (corrected, in octree coordinates) are compared with the
+    other views' on a 4 mm voxel raster at whole-bin offsets along an axis
+    where the lattice's shift is near the wrap (more than WRAP_ZONE of a
+    bin: one bin the other way): the top faces and studs, seen from every
+    side, overlap best where the view belongs.  A view moves by whole bins
+    when an offset overlaps the others by OVERLAP_GAIN more points than
+    staying.  Views are settled most-featured first, each against the
+    others as settled so far.
     """
-    fixes, cells = {}, {}
+    fixes, feats = {}, {}
     for v, (q, _) in levelled.items():
         fixes[v], tops = refine_view(q, capture, studs=True)
-        cells[v] = _stud_cells(tops, v)
+        feats[v] = len(tops)
     if len(levelled) < 2:
         return fixes
-    for v in levelled:
-        others = {}
-        for u in levelled:
-            if u != v:
-                for c, t in cells[u].items():
-                    others[c] = max(t, others.get(c, -1))
-        if not cells[v] or not others:
-            continue
-        # Only towards the wrap: a view the lattice puts at +6 mm may really
-        # be at -9.85 mm; one it puts at +1 mm is not 15 mm off.
+
+    def points(v):
+        q = _above_table(levelled[v][0], 20000)
+        f = fixes[v]
+        return finish(q, capture, v, f.turn, (f.sx, f.sz))
+
+    pts = {v: points(v) for v in levelled}
+    for v in sorted(levelled, key=lambda u: -feats[u]):
+        others = np.unique(np.concatenate([_voxel_keys(pts[u]) for u in levelled if u != v]))
         f = fixes[v]
         s_model = yaw_rotation(VIEW_ANGLES[v]) @ np.array([f.sx, 0.0, f.sz])
         ks = [(0,) if abs(m) < WRAP_ZONE * d else (0, -int(np.sign(m)))
               for m, d in ((s_model[0], DX), (s_model[2], DZ))]
-        score = {(kx, kz): _agreement(cells[v], others, (kx, kz))
+        score = {(kx, kz): _overlap(pts[v], others, (kx * DX, 0.0, kz * DZ))
                  for kx in ks[0] for kz in ks[1]}
         best = max(score, key=lambda k: (score[k], k == (0, 0)))
-        if best != (0, 0) and score[best] >= score[0, 0] + 2:
+        if best != (0, 0) and score[best] >= score[0, 0] * OVERLAP_GAIN + 10:
             c = yaw_rotation(VIEW_ANGLES[v])
             d = c.T @ np.array([best[0] * DX, 0.0, best[1] * DZ])
-            f = fixes[v]
             fixes[v] = Correction(f.turn, f.sx + float(d[0]), f.sz + float(d[2]))
-            cells[v] = {(x + best[0], z + best[1]): t for (x, z), t in cells[v].items()}
+            pts[v] = pts[v] + np.array([best[0] * DX, 0.0, best[1] * DZ], np.float32)
     return fixes
