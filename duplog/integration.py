@@ -391,6 +391,7 @@ def refine_view(q, capture, studs=False):
 WRAP_ZONE = 0.3
 # A whole-bin move needs this ratio of overlapping points (plus 10).
 OVERLAP_GAIN = 1.1
+OVERLAP_GAIN_FAR = 1.5
 
 
 def _stud_cells(tops, view, min_points=3):
@@ -466,12 +467,18 @@ def refine_views(levelled, capture):
         others = np.unique(np.concatenate([_voxel_keys(pts[u]) for u in levelled if u != v]))
         f = fixes[v]
         s_model = yaw_rotation(VIEW_ANGLES[v]) @ np.array([f.sx, 0.0, f.sz])
-        ks = [(0,) if abs(m) < WRAP_ZONE * d else (0, -int(np.sign(m)))
-              for m, d in ((s_model[0], DX), (s_model[2], DZ))]
+        toward = [0 if abs(m) < WRAP_ZONE * d else -int(np.sign(m))
+                  for m, d in ((s_model[0], DX), (s_model[2], DZ))]
         score = {(kx, kz): _overlap(pts[v], others, (kx * DX, 0.0, kz * DZ))
-                 for kx in ks[0] for kz in ks[1]}
-        best = max(score, key=lambda k: (score[k], k == (0, 0)))
-        if best != (0, 0) and score[best] >= score[0, 0] * OVERLAP_GAIN + 10:
+                 for kx in (-1, 0, 1) for kz in (-1, 0, 1)}
+
+        def gain(k):
+            # Away from the wrap a move must win by far more.
+            far = (k[0] and k[0] != toward[0]) or (k[1] and k[1] != toward[1])
+            return OVERLAP_GAIN_FAR if far else OVERLAP_GAIN
+
+        best = max(score, key=lambda k: (score[k] / gain(k), k == (0, 0)))
+        if best != (0, 0) and score[best] >= score[0, 0] * gain(best) + 10:
             c = yaw_rotation(VIEW_ANGLES[v])
             d = c.T @ np.array([best[0] * DX, 0.0, best[1] * DZ])
             fixes[v] = Correction(f.turn, f.sx + float(d[0]), f.sz + float(d[2]))
