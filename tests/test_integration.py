@@ -166,3 +166,33 @@ def test_tool_chain_fnect_calibrate_pc_filter(register, run_tool):
     assert out.returncode == 0, out.stderr
     p, r, c = bin_scores(parse_bins(out.stdout), demo_blocks())
     assert p >= 0.97 and r >= 0.9 and c >= 0.97, (p, r, c)
+
+
+def _centre_error(fix, pose, blocks, view):
+    """mm between where a view's correction puts the assembly's centre and where the truth does."""
+    from duplog.representation import occupied_bins
+    from duplog.integration import yaw_rotation
+    cells = np.array([[x + 0.5, z + 0.5] for (x, z, _) in occupied_bins(blocks)]).mean(axis=0) * DX
+    c = yaw_rotation(VIEW_ANGLES[view]).T @ np.array([cells[0], 0.0, cells[1]])
+    dx, dz, beta = pose
+    got = yaw_rotation(fix.turn) @ c + [fix.sx, 0.0, fix.sz]
+    want = yaw_rotation(beta) @ c + [-dx, 0.0, -dz]
+    return float(np.hypot(*(got - want)[[0, 2]]))
+
+
+@pytest.mark.parametrize("k,seed", [(1, 111), (1, 57), (2, 6)])
+def test_refinement_of_small_assemblies_on_the_hard_preset(k, seed):
+    """One or two blocks misplaced by 5 to 9 mm (hard preset): every view's correction
+    puts the assembly within 3 mm of its true place.  Before the faces were told by
+    their height and whole bins by the views' overlap, these scenes had views 4.5 to
+    12.7 mm off (snapped to no shift for want of stud tops, z read from the studs,
+    or a wrong whole bin)."""
+    from duplog.generate import generate
+    from duplog.integration import level as level_view, refine_views
+    from duplog.representation import format_facts
+    blocks = generate(k, seed=seed)
+    views, opt = sim_scan(format_facts(blocks), "hard", seed=seed)
+    cap = opt.true_capture_settings()
+    fixes = refine_views({v: level_view(*views[v], cap) for v in views}, cap)
+    errors = {v: _centre_error(fixes[v], opt.assembly_pose(v), blocks, v) for v in fixes}
+    assert max(errors.values()) < 3.0, errors
