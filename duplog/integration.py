@@ -241,7 +241,14 @@ def estimate_turn(q):
 
     # Coarse (1 degree: a peak is about 2 degrees wide), then fine around the best.
     coarse = np.arange(-REFINE_MAX_TURN, REFINE_MAX_TURN + 1e-9, 1.0)
-    a0 = float(coarse[int(np.argmax([score(a) for a in coarse]))])
+    cs = np.array([score(a) for a in coarse])
+    # A peak, not the search's edge: a score still rising at +-REFINE_MAX_TURN
+    # is no alignment (few points, noise); the best interior peak, else none.
+    peak = np.zeros(len(cs), bool)
+    peak[1:-1] = (cs[1:-1] >= cs[:-2]) & (cs[1:-1] >= cs[2:])
+    if not peak.any():
+        return 0.0
+    a0 = float(coarse[int(np.argmax(np.where(peak, cs, -np.inf)))])
     angles = np.arange(a0 - 1.0, a0 + 1.0 + 1e-9, REFINE_TURN_STEP)
     scores = np.array([score(a) for a in angles])
     k = int(np.argmax(scores))
