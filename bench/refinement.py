@@ -10,8 +10,8 @@ on the simulator's true capture settings) is compared with the view's true
 misplacement (SimOptions.assembly_pose: the correction should be turn = beta,
 sx = -dx, sz = -dz).  Then the whole scan (duplog.scan.run_steps, on a
 calibrated f1 as bench/accuracy.py does) is scored: exact or not, block F1.
-Prints the median and 90th percentile of the errors, the views off by more
-than 3 mm or 1 degree, and the exact share, beside the same scans unrefined.
+Prints the median and 90th percentile of the errors (the position error
+measured at the assembly's centre), the views off by more than 3 mm, and the exact share, beside the same scans unrefined.
 ``--cache`` keeps the percepts in DIR (npz) so that a rerun skips the simulation.
 """
 
@@ -66,6 +66,28 @@ def percepts_of(k, seed, preset, cache=None):
     return truth, opt, views, cap
 
 
+def _centre(blocks):
+    """(x, z) mm, the centre of the assembly's occupied bins in model coordinates."""
+    from duplog.grid import DX, DZ
+    from duplog.representation import occupied_bins
+    cells = np.array([[x + 0.5, z + 0.5] for (x, z, _) in occupied_bins(blocks)]).mean(axis=0)
+    return cells[0] * DX, cells[1] * DZ
+
+
+def _centre_error(fix, pose, centre, view):
+    """mm between where a view's correction and the truth put the assembly's centre.
+
+    (A turn error moves blocks away from the grid's centre; the error at the
+    assembly's centre is what moves its bins.)"""
+    from duplog.grid import VIEW_ANGLES
+    from duplog.integration import yaw_rotation
+    c = yaw_rotation(VIEW_ANGLES[view]).T @ np.array([centre[0], 0.0, centre[1]])
+    dx, dz, beta = pose
+    got = yaw_rotation(fix.turn) @ c + [fix.sx, 0.0, fix.sz]
+    want = yaw_rotation(beta) @ c + [-dx, 0.0, -dz]
+    return float(np.hypot(got[0] - want[0], got[2] - want[2]))
+
+
 def run_one(task):
     from duplog.integration import level, refine_views
     from duplog.scan import run_steps
@@ -77,9 +99,11 @@ def run_one(task):
     levelled = {v: level(xyz, rgb, true_cap) for v, (xyz, rgb) in views.items()}
     fixes = refine_views(levelled, true_cap)
     errs = []
+    centre = _centre(truth)
     for v, f in fixes.items():
         dx, dz, beta = opt.assembly_pose(v)
         errs.append({"view": v, "turn": f.turn - beta, "sx": f.sx + dx, "sz": f.sz + dz,
+                     "centre": _centre_error(f, (dx, dz, beta), centre, v),
                      "true": (dx, dz, beta)})
     row = {"k": k, "seed": seed, "errors": errs}
     if scan:
@@ -124,11 +148,11 @@ def main(argv=None):
         rows = [run_one(t) for t in tasks]
     wall = time.monotonic() - t0
     errs = [e for r in rows for e in r["errors"]]
-    shift = [float(np.hypot(e["sx"], e["sz"])) for e in errs]
+    shift = [e["centre"] for e in errs]
     turn = [abs(e["turn"]) for e in errs]
     print(f"{len(rows)} {args.preset}-preset assemblies of 1-{args.max_blocks} blocks, "
           f"{len(errs)} views, {wall:.0f} s")
-    print(f"shift error mm: median {statistics.median(shift):.2f}, p90 {_pct(shift, 0.9):.2f}, "
+    print(f"position error at the assembly's centre, mm: median {statistics.median(shift):.2f}, p90 {_pct(shift, 0.9):.2f}, "
           f"max {max(shift):.2f}; views > 3 mm: {sum(s > 3 for s in shift)}, "
           f"> 8 mm: {sum(s > 8 for s in shift)}")
     print(f"turn error deg: median {statistics.median(turn):.2f}, p90 {_pct(turn, 0.9):.2f}, "
@@ -136,9 +160,9 @@ def main(argv=None):
     if args.verbose:
         for r in rows:
             for e in r["errors"]:
-                if np.hypot(e["sx"], e["sz"]) > 3 or abs(e["turn"]) > 1:
+                if e["centre"] > 3:
                     dx, dz, b = e["true"]
-                    print(f"  k={r['k']} seed={r['seed']} view {e['view']}: error turn "
+                    print(f"  k={r['k']} seed={r['seed']} view {e['view']}: {e['centre']:.2f} mm; turn "
                           f"{e['turn']:+.2f} sx {e['sx']:+.2f} sz {e['sz']:+.2f} "
                           f"(true dx {dx:+.2f} dz {dz:+.2f} beta {b:+.2f})")
     if not args.no_scan:
