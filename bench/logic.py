@@ -106,6 +106,8 @@ BASELINE_IV_GEOMETRY = r"""
 gap(K, X, Z, L, C) :- tile(K, DX, DZ), X2 is X + DX, Z2 is Z + DZ, \+ cube(X2, Z2, L, C).
 fits(K, X, Z, L, C) :- cube(X, Z, L, C), kind(K, _, _, _), \+ gap(K, X, Z, L, C).
 part(K, X, Z, L, C, PX, PZ) :- fits(K, X, Z, L, C), tile(K, DX, DZ), PX is X + DX, PZ is Z + DZ.
+tiles_with(K, X, Z, L, C, PX, PZ, QX, QZ) :- part(K, X, Z, L, C, PX, PZ), part(K, X, Z, L, C, QX, QZ),
+    b(QX, QZ) \= b(PX, PZ).
 rests_on(X, Z, L, X2, Z2, L1) :- cube(X, Z, L, _), L > 0, L1 is L - 1, cube(X2, Z2, L1, _),
     abs(X - X2) < 2, abs(Z - Z2) < 2.
 shares(K1, X1, Z1, C1, K2, X2, Z2, C2, L) :- part(K1, X1, Z1, L, C1, PX, PZ), part(K2, X2, Z2, L, C2, PX, PZ),
