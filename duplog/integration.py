@@ -429,6 +429,31 @@ def _agreement(cells, others, k):
 
 
 OVERLAP_VOXEL = 4.0               # mm, the raster on which views are compared
+# With this many bins of stud tops in every view, whole bins are settled by
+# the views' stud-layer maps (they tell bins apart in a large assembly, whose
+# flat tops overlap nearly as well one bin off); with fewer, by the overlap.
+STUD_CELLS_ENOUGH = 12
+
+
+def _settle_by_stud_layers(v, levelled, fixes, cells):
+    """Move view v by whole bins where its stud-layer map agrees better with the others'."""
+    others = {}
+    for u in levelled:
+        if u != v:
+            for c, t in cells[u].items():
+                others[c] = max(t, others.get(c, -1))
+    if not cells[v] or not others:
+        return
+    f = fixes[v]
+    s_model = yaw_rotation(VIEW_ANGLES[v]) @ np.array([f.sx, 0.0, f.sz])
+    ks = [(0,) if abs(m) < WRAP_ZONE * d else (0, -int(np.sign(m)))
+          for m, d in ((s_model[0], DX), (s_model[2], DZ))]
+    score = {(kx, kz): _agreement(cells[v], others, (kx, kz)) for kx in ks[0] for kz in ks[1]}
+    best = max(score, key=lambda k: (score[k], k == (0, 0)))
+    if best != (0, 0) and score[best] >= score[0, 0] + 2:
+        d = yaw_rotation(VIEW_ANGLES[v]).T @ np.array([best[0] * DX, 0.0, best[1] * DZ])
+        fixes[v] = Correction(f.turn, f.sx + float(d[0]), f.sz + float(d[2]))
+        cells[v] = {(x + best[0], z + best[1]): t for (x, z), t in cells[v].items()}
 
 
 def _voxel_keys(xyz, voxel=OVERLAP_VOXEL):
@@ -457,10 +482,11 @@ def refine_views(levelled, capture):
     staying.  Views are settled most-featured first, each against the
     others as settled so far.
     """
-    fixes, feats = {}, {}
+    fixes, feats, cells = {}, {}, {}
     for v, (q, _) in levelled.items():
         fixes[v], tops = refine_view(q, capture, studs=True)
         feats[v] = len(tops)
+        cells[v] = _stud_cells(tops, v)
     if len(levelled) < 2:
         return fixes
 
@@ -470,9 +496,13 @@ def refine_views(levelled, capture):
         return finish(q, capture, v, f.turn, (f.sx, f.sz))
 
     pts = {v: points(v) for v in levelled}
-    for v in sorted(levelled, key=lambda u: -feats[u]):
-        others = np.unique(np.concatenate([_voxel_keys(pts[u]) for u in levelled if u != v]))
+    small = min(len(c) for c in cells.values()) < STUD_CELLS_ENOUGH
+    for v in (sorted(levelled, key=lambda u: -feats[u]) if small else list(levelled)):
         f = fixes[v]
+        if not small:
+            _settle_by_stud_layers(v, levelled, fixes, cells)
+            continue
+        others = np.unique(np.concatenate([_voxel_keys(pts[u]) for u in levelled if u != v]))
         s_model = yaw_rotation(VIEW_ANGLES[v]) @ np.array([f.sx, 0.0, f.sz])
         toward = [0 if abs(m) < WRAP_ZONE * d else -int(np.sign(m))
                   for m, d in ((s_model[0], DX), (s_model[2], DZ))]
