@@ -42,6 +42,7 @@ Pure Python apart from the visibility computation.
 from collections import Counter
 from dataclasses import dataclass, field
 
+from .disjoint import DisjointSet
 from .grid import BLOCK_SIZES
 from .representation import Block, occupied_bins
 
@@ -130,29 +131,23 @@ def _groups(truth, scanned):
     """Connected groups of (truth blocks, scanned blocks) that share bins or lie near."""
     cells_t = [set(b.bins()) for b in truth]
     cells_s = [set(b.bins()) for b in scanned]
-    parent = list(range(len(truth) + len(scanned)))
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
+    n = len(truth) + len(scanned)
+    sets = DisjointSet(range(n))
     for i, t in enumerate(truth):
         for j, s in enumerate(scanned):
             if cells_t[i] & cells_s[j] or _near(t, s):
-                parent[find(i)] = find(len(truth) + j)
+                sets.union(i, len(truth) + j)
     for j in range(len(scanned)):  # scanned blocks that overlap each other
         for k in range(j + 1, len(scanned)):
             if cells_s[j] & cells_s[k]:
-                parent[find(len(truth) + j)] = find(len(truth) + k)
+                sets.union(len(truth) + j, len(truth) + k)
     out = {}
-    for i in range(len(parent)):
-        out.setdefault(find(i), ([], []))
+    for i in range(n):
+        group = out.setdefault(sets.find(i), ([], []))
         if i < len(truth):
-            out[find(i)][0].append(truth[i])
+            group[0].append(truth[i])
         else:
-            out[find(i)][1].append(scanned[i - len(truth)])
+            group[1].append(scanned[i - len(truth)])
     return list(out.values())
 
 

@@ -18,6 +18,7 @@ are :class:`duplog.representation.Block` of kind d22 (x, z lowest bin, y the
 block layer).
 """
 
+from ..disjoint import DisjointSet
 from ..grid import BINS_PER_LAYER, COLOURS
 from ..representation import Block
 
@@ -142,22 +143,16 @@ def components(bins):
     group, sorted.
     """
     cols = sorted({(b.x, b.z) for b in bins})
-    root = {c: c for c in cols}
-
-    def find(c):
-        while root[c] != c:
-            root[c] = root[root[c]]
-            c = root[c]
-        return c
+    sets = DisjointSet(cols)
     for i, a in enumerate(cols):
         for b in cols[i + 1:]:
             if b[0] - a[0] > 2:
                 break
             if abs(a[1] - b[1]) <= 2:
-                root[find(a)] = find(b)
+                sets.union(a, b)
     groups = {}
     for b in bins:
-        groups.setdefault(find((b.x, b.z)), []).append(b)
+        groups.setdefault(sets.find((b.x, b.z)), []).append(b)
     return [sorted(g) for _, g in sorted(groups.items())]
 
 
