@@ -242,7 +242,7 @@ def report(rows, args, wall):
                      f"all visible: exact {_rate(vis):.1%} of {len(vis)}, block F1 "
                      f"{_f1(vis):.3f}; all scans block F1 {_f1(rs):.3f}")
     lines += ["", "Steps III and IV run jointly: step III's tied groupings are judged by step IV "
-              "(duplog.scan.group_jointly). The thesis's way, step III's first optimum then "
+              "(duplog.logic.group_jointly). The thesis's way, step III's first optimum then "
               "step IV, on the same bins in the same run:", ""]
     for lv in sorted({r["level"] for r in rows}, key=_level_key):
         rs = [r for r in rows if r["level"] == lv]

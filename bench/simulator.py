@@ -30,8 +30,8 @@ import numpy as np  # noqa: E402
 from duplog.generate import generate  # noqa: E402
 from duplog.grid import VIEWS  # noqa: E402
 from duplog.kinect import camera  # noqa: E402
-from duplog.kinect.scene import (PLATE_HALF, PLATE_THICKNESS, TABLE_HALF, block_vertices,  # noqa: E402
-                                 brick_mesh)
+from duplog.bricks import block_vertices, brick_mesh  # noqa: E402
+from duplog.kinect.scene import PLATE_HALF, PLATE_THICKNESS, TABLE_HALF  # noqa: E402
 from duplog.kinect.simulator import SimOptions, SimSource, Simulator  # noqa: E402
 
 

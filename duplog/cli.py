@@ -50,12 +50,6 @@ def _stdout_closed():
         return False
 
 
-def read_text_arg(value):
-    """An argument that may be ``-`` for standard input."""
-    if value == "-":
-        return sys.stdin.read()
-    return value
-
 
 class ArgumentParser:
     """argparse's parser, but a usage error is one line and exit 2.

@@ -59,11 +59,6 @@ def tilt_rotation(theta_deg):
     return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
 
 
-def bin_of(x_mm, y_mm, z_mm):
-    """The bin (bx, bz, by) holding a point in model coordinates (mm)."""
-    return (math.floor(x_mm / DX), math.floor(z_mm / DZ), math.floor(y_mm / DY))
-
-
 def in_bounds(bx, bz, n=N):
     """CR1 for one bin."""
     return -n <= bx < n and -n <= bz < n

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import EmptyCloudError, MissingViewError, VisionError
-from .grid import DX, DZ, VIEW_ANGLES, VIEWS, view_rotation
+from .grid import DX, DZ, STUD_HEIGHT, VIEW_ANGLES, VIEWS, view_rotation
 from .grid import tilt_rotation as grid_tilt_rotation
 from .segmentation import Y_SCALE, check_cloud
 from .settings import DEFAULT_PUSH, CaptureSettings
@@ -201,7 +201,7 @@ def combine(views, capture=None, refine=True, corrections=None):
 # The designed push (settings.DEFAULT_PUSH along the optical axis) is taken
 # off first.
 
-STUD_TOP = 4.4                     # mm, stud tops above a block's top face
+STUD_TOP = STUD_HEIGHT             # mm, stud tops above a block's top face
 BLOCK_HEIGHT = 19.2                # mm
 
 

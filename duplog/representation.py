@@ -18,7 +18,7 @@ import re
 from dataclasses import dataclass
 
 from .errors import RepresentationError
-from .grid import BINS_PER_LAYER, BLOCK_SIZES, COLOURS, N
+from .grid import BINS_PER_LAYER, BLOCK_SIZES, COLOURS, N, in_bounds
 
 _INT = r"(-?\d{1,4})"
 _FACT = re.compile(
@@ -128,7 +128,7 @@ def parse_bins(text, n=None):
     bins = parse_facts(text, allowed=("bin",))
     if n is not None:
         for b in bins:
-            if not (-n <= b.x < n and -n <= b.z < n) or b.y < 0:
+            if not in_bounds(b.x, b.z, n) or b.y < 0:
                 raise RepresentationError(
                     f"{b.fact()} lies outside grid G (-{n} <= x, z < {n}, y >= 0)")
     return bins

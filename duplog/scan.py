@@ -78,20 +78,10 @@ def group_assembly(blocks):
     return logic.group_assembly(blocks)
 
 
-def group_jointly(bins):
-    """Steps III and IV, step III's ties judged by step IV: (blocks, assembly).
-
-    The logic lives in :func:`duplog.logic.joint.group_jointly` (why, and who
-    decides, is said there); this is the scan's entry to it.
-    """
-    from .logic.joint import group_jointly as joint
-    return joint(bins)
-
-
 def run_steps(percepts, capture=None, octree=None, refine=True, joint=True):
     """Steps I b to IV on percepts (view -> (xyz, rgb) camera mm); returns a ScanResult.
 
-    ``joint``: break step III's ties by step IV (:func:`group_jointly`);
+    ``joint``: break step III's ties by step IV (:func:`duplog.logic.group_jointly`);
     without it, steps III and IV run one after the other as in the thesis.
     """
     from .integration import combine
@@ -109,6 +99,7 @@ def run_steps(percepts, capture=None, octree=None, refine=True, joint=True):
     times["II segmentation"] = _lap(t)
     t = time.perf_counter()
     if joint:
+        from .logic import group_jointly
         blocks, assembly = group_jointly(bins)
         times["III+IV joint"] = _lap(t)
     else:

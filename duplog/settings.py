@@ -14,9 +14,10 @@ import json
 import math
 import os
 import re
-from dataclasses import MISSING, asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 
 from .errors import FileFormatError, ValidationError
+from .grid import COLOUR_NAMES, COLOURS
 
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,30}$")
 
@@ -57,7 +58,7 @@ class Record:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
     @classmethod
-    def from_dict(cls, d, partial=False):
+    def from_dict(cls, d):
         """Build from a dict; unknown fields are an error, missing ones default."""
         if not isinstance(d, dict):
             raise ValidationError(f"{cls.TYPE} settings must be a table of fields")
@@ -259,10 +260,11 @@ class OctreeSettings(Record):
 
     def colours(self):
         """Qualitative colour code -> (r, g, b), in the thesis's order r, g, b, y."""
-        return {"r": self.red, "g": self.green, "b": self.blue, "y": self.yellow}
+        return {c: getattr(self, COLOUR_NAMES[c]) for c in COLOURS}
 
 
-COLOUR_FIELDS = {"r": "red", "g": "green", "b": "blue", "y": "yellow"}
+# The octree settings field of each qualitative colour is its name (grid.COLOUR_NAMES).
+COLOUR_FIELDS = COLOUR_NAMES
 
 
 @dataclass(frozen=True)

@@ -102,7 +102,7 @@ def test_replay_source_in_f1_points_to_replay_flag(register, run_tool):
 def test_joint_grouping_breaks_step_iii_ties_by_step_iv():
     from duplog.logic import block_grouping, knowledge_base
     from duplog.representation import Bin, Block
-    from duplog.scan import group_jointly
+    from duplog.logic import group_jointly
     # a red 2x4 along z whose back half shows only its left column (the right
     # one hidden): step III sees two equally good windows for that half
     truth = Block("d24", 0, -4, 0, "r")

@@ -130,12 +130,6 @@ def cubes_mesh(bins, colours=None, size=(DX, DY, DZ), shrink=0.96):
     return _boxes(lower, (sx, sy, sz), rgb, shrink)
 
 
-def brick_template(kind):
-    """(points (m, 3) float64 mm, triangles (t, 3) int64) of a brick, centred, bottom at y=0."""
-    v, t = brick_mesh(kind)
-    return v.astype(np.float64), t.astype(np.int64)
-
-
 def bricks_mesh(blocks, colours=None):
     """Blocks as Duplo bricks with studs (triangles, cell array "rgb"), or None for none."""
     import pyvista as pv
@@ -145,7 +139,8 @@ def bricks_mesh(blocks, colours=None):
     colours = colours or BRICK_RGB
     all_pts, all_tris, all_rgb, offset = [], [], [], 0
     for b in blocks:
-        pts, tris = brick_template(b.kind)
+        pts, tris = brick_mesh(b.kind)
+        tris = tris.astype(np.int64)
         cx, cy, cz = block_origin(b)
         all_pts.append(pts + np.array([cx, cy, -cz]))
         all_tris.append(tris + offset)
