@@ -67,3 +67,10 @@ class ArgumentParser:
                 raise UsageError(f"{message} (see {self.prog} --help)")
 
         return _Parser(*args, **kwargs)
+
+
+def read_text_arg(value):
+    """An argument that may be ``-`` for standard input."""
+    if value == "-":
+        return sys.stdin.read()
+    return value
