@@ -35,7 +35,6 @@ import time
 from collections import Counter
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
 TOOL_RUNS = (("str", "--set", "s", "soak text"), ("str", "--get", "s"), ("pc", "show", "p"),
              ("datalab", "--list"))
