@@ -380,6 +380,15 @@ def read_capped(path, limit, what, error=FileFormatError):
 _NESTING = re.compile(r'"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|[\[\]{}]')
 
 
+def parse_problem(exc):
+    """What a JSON or TOML parser's exception says, in DupLog's terms (for one-line errors)."""
+    if isinstance(exc, RecursionError):
+        return "nested too deeply"
+    if isinstance(exc, ValueError) and "int_max_str_digits" in str(exc):
+        return "it holds an integer of more than 4300 digits"  # Python's limit on int(str)
+    return str(exc)
+
+
 def check_nesting(text, limit, what, error=FileFormatError):
     """Refuse JSON or TOML ``text`` nested deeper than ``limit`` (brackets in strings do not count)."""
     depth = 0

@@ -119,8 +119,9 @@ class Record:
     def from_json(cls, text):
         try:
             d = json.loads(text)
-        except ValueError as exc:
-            raise FileFormatError(f"not JSON settings: {exc}") from None
+        except (ValueError, RecursionError) as exc:
+            from duplog.files import parse_problem
+            raise FileFormatError(f"not JSON settings: {parse_problem(exc)}") from None
         if not isinstance(d, dict):
             raise FileFormatError("settings JSON must be an object")
         d = dict(d)
@@ -418,7 +419,7 @@ def load_settings(path, expected=None):
     A regular file of at most SETTINGS_MAX_BYTES, nested at most
     SETTINGS_MAX_NESTING deep; anything else is a one-line FileFormatError.
     """
-    from duplog.files import check_nesting, read_capped
+    from duplog.files import check_nesting, parse_problem, read_capped
     fmt = _settings_format(path)
     raw = read_capped(path, SETTINGS_MAX_BYTES, "a settings file")
     try:
@@ -430,8 +431,7 @@ def load_settings(path, expected=None):
         else:
             d = json.loads(text)
     except (ValueError, UnicodeDecodeError, RecursionError) as exc:
-        why = "nested too deeply" if isinstance(exc, RecursionError) else exc
-        raise FileFormatError(f"{path} is not a settings file: {why}") from None
+        raise FileFormatError(f"{path} is not a settings file: {parse_problem(exc)}") from None
     if not isinstance(d, dict):
         raise FileFormatError(f"{path} is not a settings file: expected a table of fields")
     d = dict(d)

@@ -48,13 +48,12 @@ MAX_NESTING = 16
 
 def from_json(text):
     """JSON text (duplog-assembly, or its older unversioned form) -> Bin and Block records."""
-    from duplog.files import check_nesting
+    from duplog.files import check_nesting, parse_problem
     check_nesting(text, MAX_NESTING, "the JSON", error=RepresentationError)
     try:
         doc = json.loads(text)
     except (ValueError, RecursionError) as exc:
-        why = "nested too deeply" if isinstance(exc, RecursionError) else exc
-        raise RepresentationError(f"not JSON: {why}: give a {FORMAT} document") from None
+        raise RepresentationError(f"not JSON: {parse_problem(exc)}: give a {FORMAT} document") from None
     if not isinstance(doc, dict):
         raise RepresentationError(f'JSON must be an object with "bins" and/or "blocks" lists ({FORMAT})')
     if "format" in doc or "version" in doc:

@@ -36,6 +36,24 @@ def test_a_400_digit_tilt(mreg, tmp_path, ext):
 
 
 @pytest.mark.parametrize("ext", ["json", "toml"])
+def test_a_5000_digit_tilt(mreg, tmp_path, ext):
+    # past Python's limit on converting digits to int: the parser itself refuses it
+    path = tmp_path / f"f1.{ext}"
+    big = "9" * 5000
+    path.write_text('{"type": "capture", "tilt": %s}\n' % big if ext == "json"
+                    else f'type = "capture"\ntilt = {big}\n')
+    r = load_refused(mreg, path)
+    assert "more than 4300 digits" in r.err and "sys." not in r.err, r
+
+
+def test_form_from_json_with_a_5000_digit_number(mreg):
+    r = mreg.run("form", "--from", "json",
+                 input='{"blocks": [{"kind": "d22", "x": %s, "z": 0, "y": 0, "c": "r"}]}\n' % ("9" * 5000))
+    assert_one_line_error(r, rc=2)
+    assert "more than 4300 digits" in r.err and "sys." not in r.err, r
+
+
+@pytest.mark.parametrize("ext", ["json", "toml"])
 def test_deeply_nested_settings(mreg, tmp_path, ext):
     path = tmp_path / f"f1.{ext}"
     deep = "[" * 100000 + "]" * 100000
