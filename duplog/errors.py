@@ -62,6 +62,10 @@ class LockTimeoutError(RegisterError):
     """A lock could not be had in time."""
 
 
+class AlreadyRunningError(RegisterError):
+    """A daemon already serves this register (datalab --start exits 3 for it)."""
+
+
 class StopTimeoutError(DuplogError):
     """A process told to stop (a viewer, a capture loop) did not stop in time."""
 
@@ -108,6 +112,10 @@ class EmptyCloudError(VisionError):
 
 class NotInGridError(VisionError):
     """No point falls inside grid G: the camera is not calibrated."""
+
+
+class ColourPickError(VisionError):
+    """A colour pick refused: nothing of the colour in view, several colours, or the wrong colour."""
 
 
 class MissingViewError(VisionError):

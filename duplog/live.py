@@ -709,7 +709,8 @@ class _Grouper:
         from duplog import workers
         from duplog.errors import KnowledgeBaseError
         return KnowledgeBaseError(f"the grouping worker of the live scan stopped: "
-                                  f"{workers.last_words(self.proc, self._log)}")
+                                  f"{workers.last_words(self.proc, self._log)}; s1 and s2 hold "
+                                  f"the last update: start the live scan again")
 
     def close(self):
         """End the worker (its standard input closes; a stuck one is killed)."""

@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 
 from duplog.errors import EmptyCloudError, MissingViewError, UsageError, VisionError
-from duplog.grid import COLOUR_NAMES, VIEWS
+from duplog.grid import COLOUR_NAMES, VIEWS, check_view
 
 
 @dataclass
@@ -217,8 +217,7 @@ def combine_views(reg, views=(), capture="f1", into="p1", refine=True):
     from duplog.settings import check_name
     from duplog.vision.integration import combine
     for v in views:
-        if v not in VIEWS:
-            raise UsageError(f"unknown view {v!r}: use f, l, b or r (the clouds of the four views)")
+        check_view(v)
     check_name(into)
     check_name(capture)
     cap = _read_record(reg, capture, "capture")

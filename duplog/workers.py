@@ -48,9 +48,18 @@ def last_line(log):
 
 
 def last_words(proc, log):
-    """Once the worker ended: its log's last line and its exit status, as one line of text."""
+    """Once the worker ended: its log's last line and how it ended, as one line of text."""
+    import signal
     proc.wait()
-    return f"{last_line(log)} (exit status {proc.returncode})".strip()
+    rc = proc.returncode
+    if rc < 0:
+        try:
+            how = f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            how = f"killed by signal {-rc}"
+    else:
+        how = f"exit status {rc}"
+    return f"{last_line(log)} ({how})".strip()
 
 
 def read_into(pipe, buf):

@@ -9,7 +9,8 @@ from duplog.representation import parse_blocks
 from duplog.scan import colour_pick_blocks, simulated_colours
 from duplog.settings import CaptureSettings, OctreeSettings
 from duplog.sim import SimOptions, Simulator
-from duplog.vision.colorpick import ColourPickError, pick_colour
+from duplog.errors import ColourPickError
+from duplog.vision.colorpick import pick_colour
 from duplog.vision.integration import combine
 from duplog.vision.segmentation import segment
 from vision_scans import sim_scan

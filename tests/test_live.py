@@ -360,6 +360,7 @@ def test_live_source_dying_mid_stream(register, run_tool, tmp_path):
     assert code == 2
     lines = [x for x in stderr.splitlines() if x.startswith("scan: error:")]
     assert len(lines) == 1 and "libfreenect worker" in lines[0] and "Traceback" not in stderr
+    assert "(killed by SIGKILL); start again" in lines[0], lines[0]
     assert stderr.rstrip("\n").splitlines()[-1] == lines[0]
     assert not register.settings("f1").read().running
     assert not register.string("s2").is_torn() and s2_of(register) == ["d22(-1,-1,0,b)."]
@@ -376,7 +377,9 @@ def test_live_grouping_worker_dying(register, run_tool, tmp_path):
         write_atomically(tmp_path / "asm.pl", BASE + TOP)
         code, _, stderr = finish(proc)
     assert code == 2
-    assert stderr.splitlines()[-1].startswith("scan: error: the grouping worker of the live scan stopped")
+    last = stderr.splitlines()[-1]
+    assert last.startswith("scan: error: the grouping worker of the live scan stopped")
+    assert "killed by SIGKILL" in last and last.endswith("start the live scan again"), last
     assert "Traceback" not in stderr
     assert not register.settings("f1").read().running
     assert s2_of(register) == ["d22(-1,-1,0,b)."]

@@ -165,7 +165,7 @@ def test_scan_against_a_truth_marks_missing_and_extra_blocks(scene_mod):
         img = s.image()
         assert s.overlays() == ["extra", "missing"]
         texts = [t for t, _ in s.legend_lines]
-        assert "right: 1 of 2 in truth.pl" in texts and "missing: 1 (outlined)" in texts
+        assert "right: 1 of 2 in truth.pl" in texts and "missing: 1 (outlined in their colours)" in texts
         assert "extra: 1 (magenta frame)" in texts
         g, magenta = scene_mod.BRICK_RGB["g"], scene_mod.EXTRA_RGB
         # The missing block: its outline in its colour, its inside not filled.

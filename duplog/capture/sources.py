@@ -220,7 +220,7 @@ class SimulatorWorkerSource(Source):
         from duplog import workers
         from duplog.errors import DeviceError
         return DeviceError(f"the simulator worker of {self.name} stopped: "
-                           f"{workers.last_words(self.proc, self._log)}")
+                           f"{workers.last_words(self.proc, self._log)}; start again")
 
     def frame(self):
         import numpy as np

@@ -17,16 +17,12 @@ from duplog.settings import check_name
 
 
 def brick_arg(text):
-    from duplog.errors import UsageError
+    from duplog.errors import UsageError, ValidationError
+    from duplog.vision.calibration import parse_brick
     try:
-        x, z = (int(v) for v in text.split(","))
-    except ValueError:
-        raise UsageError(f"--brick takes X,Z (the brick's lowest bin), like -1,-1, not {text!r}") from None
-    from duplog.grid import N
-    from duplog.representation import Block
-    if not Block("d22", x, z, 0, "r").in_grid():
-        raise UsageError(f"--brick {text}: a 2x2 brick must lie inside grid G: X and Z from {-N} to {N - 2}")
-    return x, z
+        return parse_brick(text)
+    except ValidationError as exc:
+        raise UsageError(f"--brick: {exc}") from None
 
 
 def main(argv):

@@ -594,7 +594,9 @@ class FreenectStream:
 
     def _died(self):
         return DeviceError(f"the libfreenect worker of {self.source} stopped: "
-                           f"{workers.last_words(self._proc, self._log)}")
+                           f"{workers.last_words(self._proc, self._log)}; " + (
+                               "check the Kinect's USB cable and power (tools/fnect --list), then "
+                               "start again" if self.source.startswith("kinect") else "start again"))
 
     def read(self):
         """The next frame (camera.Frame), or None at the end of the stream."""

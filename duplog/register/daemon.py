@@ -25,7 +25,7 @@ import socket
 import sys
 import threading
 
-from duplog.errors import (DuplogError, RegisterError, StructureExistsError,
+from duplog.errors import (AlreadyRunningError, DuplogError, RegisterError, StructureExistsError,
                            UnknownStructureError, UsageError, ValidationError)
 from duplog.files import write_atomic
 from duplog.settings import SETTINGS_TYPES, check_name
@@ -35,19 +35,15 @@ from duplog.register.shm import (TYPES, W_COUNT, W_VERSION, Incarnation, destroy
                                  sweep_incarnations, unlink_segment)
 
 
-class AlreadyRunning(RegisterError):
-    """A daemon already serves this register."""
-
-
 def take_daemon_lock(paths):
-    """flock daemon.lock exclusively; return its fd, or raise AlreadyRunning."""
+    """flock daemon.lock exclusively; return its fd, or raise AlreadyRunningError."""
     while True:
         fd = os.open(paths.daemon_lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o600)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise AlreadyRunning(f"register {paths.register!r} is already running") from None
+            raise AlreadyRunningError(f"register {paths.register!r} is already running") from None
         # A stopping daemon unlinks the file: make sure ours is still the one on disk.
         try:
             if os.stat(paths.daemon_lock).st_ino == os.fstat(fd).st_ino:
@@ -253,7 +249,7 @@ def main(argv=None):
         d = Daemon(register)
     except DuplogError as exc:
         print(f"datalab daemon: error: {exc}", file=sys.stderr, flush=True)
-        return 3 if isinstance(exc, AlreadyRunning) else 2
+        return 3 if isinstance(exc, AlreadyRunningError) else 2
     print(f"datalab daemon: register {d.paths.register!r} up (pid {os.getpid()}"
           + (f", swept {d.swept} stale segments" if d.swept else "") + ")", file=sys.stderr, flush=True)
     # Tell a parent waiting on our stdout that we are ready.

@@ -296,12 +296,13 @@ class CapturePanel(QWidget):
 
     def _write_reference(self, brick):
         if self._reference is not None:
-            with open(os.path.join(self._reference, "reference.pl"), "w") as fh:
-                fh.write(f"d22({brick[0]},{brick[1]},0,r).\n")
+            from duplog.files import write_atomic
+            write_atomic(os.path.join(self._reference, "reference.pl"),
+                         f"d22({brick[0]},{brick[1]},0,r).\n")
 
     def _brick(self):
-        from duplog.cli.calibrate import brick_arg
-        return brick_arg(self.cal_brick.text().strip())
+        from duplog.vision.calibration import parse_brick
+        return parse_brick(self.cal_brick.text().strip())
 
     def _capture_reference(self):
         from duplog.capture.acquisition import capture_percept

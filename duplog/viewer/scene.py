@@ -553,7 +553,7 @@ class Scene:
                             "extra": outline_mesh(extra, EXTRA_RGB, grow=1.5)})
         self._set_counts(lines[:1] + [
             (f"right: {len(blocks) - len(extra)} of {len(self.truth)} in {self.truth_name}", None),
-            (f"missing: {len(missing)} (outlined)", (120, 120, 120) if missing else None),
+            (f"missing: {len(missing)} (outlined in their colours)", None),
             (f"extra: {len(extra)} (magenta frame)", EXTRA_RGB if extra else None)])
 
     def set_truth(self, blocks, name="the truth"):

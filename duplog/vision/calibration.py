@@ -56,6 +56,22 @@ class Calibration:
     plate: float
 
 
+def parse_brick(text):
+    """'X,Z' -> (x, z): the reference 2x2 brick's lowest bin, inside grid G (else ValidationError)."""
+    from duplog.errors import ValidationError
+    from duplog.grid import N
+    from duplog.representation import Block
+    try:
+        x, z = (int(v) for v in text.split(","))
+    except ValueError:
+        raise ValidationError(f"the reference brick is given as X,Z (its lowest bin), like -1,-1, "
+                              f"not {text!r}") from None
+    if not Block("d22", x, z, 0, "r").in_grid():
+        raise ValidationError(f"reference brick {text}: a 2x2 brick must lie inside grid G: "
+                              f"X and Z from {-N} to {N - 2}")
+    return x, z
+
+
 def fit_plane(p, rng, iterations=300, tol=2.5):
     """Dominant plane of (n, 3) points: (unit normal (3,), d) with n . x + d = 0, and inliers.
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from duplog.colour import hue_difference, srgb8_chromaticity
-from duplog.errors import VisionError
+from duplog.errors import ColourPickError, VisionError
 from duplog.grid import COLOUR_NAMES, COLOURS
 from duplog.settings import COLOUR_FIELDS, CaptureSettings, OctreeSettings
 from duplog.vision.integration import align
@@ -39,10 +39,6 @@ MIXED_SHARE = 0.25
 # A spread of the bins' hues above this (degrees): not one colour (one colour
 # stays under 8 in the simulator's rooms; red beside yellow gives 25 and more).
 MAX_SPREAD = 15
-
-
-class ColourPickError(VisionError):
-    """A pick refused: nothing of the colour in view, several colours, or the wrong colour."""
 
 
 @dataclass(frozen=True)
