@@ -504,7 +504,8 @@ def main(argv=None):
     t0 = time.monotonic()
     for row in run_tasks(tasks, args.jobs, args.timeout):
         rows.append(row)
-        bar.step(f"exact {_rate(rows):.0%}")
+        bar.set_postfix_str(f"exact {_rate(rows):.0%}", refresh=False)
+        bar.update()
     bar.close()
     wall = time.monotonic() - t0
     lines = report(rows, args, wall)
