@@ -15,7 +15,7 @@ second statement smuggled in an argument) ever reaches ProbLog.
 """
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from duplog.errors import RepresentationError
 from duplog.grid import BINS_PER_LAYER, BLOCK_SIZES, COLOURS, N, in_bounds
@@ -170,3 +170,28 @@ def occupied_bins(blocks):
         for cell in b.bins():
             occ[cell] = b.c
     return occ
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What a scan's depth rays say of the bins that hold no bin fact (beyond the thesis).
+
+    ``empty``: bins (x, z, y) that rays passed through (seen empty);
+    ``unknown``: bins no ray reached and (nearly) no point fell in (hidden);
+    ``faint``: {(x, z, y): colour} of the other bins that hold points, too
+    few for a bin (t_minpoints, the stud rule), named by their median colour
+    ('' for none).  Made by duplog.vision.freespace, read by step III
+    (duplog.logic.block_grouping).
+    """
+
+    empty: frozenset = frozenset()
+    unknown: frozenset = frozenset()
+    faint: dict = field(default_factory=dict)
+
+    def state(self, x, z, y):
+        """"empty", "unknown", the colour of a faint bin, or None (nothing known) for bin (x, z, y)."""
+        if (x, z, y) in self.empty:
+            return "empty"
+        if (x, z, y) in self.unknown:
+            return "unknown"
+        return self.faint.get((x, z, y))

@@ -14,7 +14,7 @@ from duplog.assembly import violations
 from duplog.sim.demo import demo_blocks
 from duplog.logic import assembly_grouping, block_grouping, group_assembly, group_blocks, knowledge_base
 from duplog.logic.engine import KB_DIR
-from duplog.representation import Bin, Block, occupied_bins, parse_blocks
+from duplog.representation import Bin, Block, Evidence, occupied_bins, parse_blocks
 
 OPEN_DOMAIN = os.path.join(KB_DIR, "domain_open.pl")
 
@@ -173,6 +173,63 @@ def test_blocks_found_before_in_a_layer_are_respected():
     assert red in got
     for g in [b for b in got if b.c == "g"]:
         assert not set(g.footprint()) & set(red.footprint())
+
+
+# --- step III: evidence from free space ---------------------------------------------------
+
+def _states(e, h, f, colour="r"):
+    """Evidence over the 8 - n missing bins of d22(0,0,0): e seen empty, h unknown, f faint of colour."""
+    return lambda missing: Evidence(frozenset(missing[:e]), frozenset(missing[e:e + h]),
+                                    {b: colour for b in missing[e + h:e + h + f]})
+
+
+@pytest.mark.parametrize("n, e, h, f", [(4, 0, 4, 0), (4, 4, 0, 0), (2, 0, 6, 0), (2, 0, 0, 6), (1, 0, 7, 0),
+                                        (3, 2, 3, 0), (6, 0, 1, 1), (5, 0, 0, 3), (2, 3, 3, 0), (8, 0, 0, 0)])
+def test_missing_bins_are_weighed_by_what_the_rays_saw(n, e, h, f):
+    """P_block * P_seen_empty^E * P_hidden^H * P_faint^F * P_fn^rest against the bins as noise."""
+    kb = kb3()
+    p = params(kb)
+    bins = [Bin(x, z, y, "r") for (x, z, y) in CUBE[:n]]
+    ev = _states(e, h, f)(CUBE[n:])
+    blocks, steps = block_grouping.run(kb, bins, evidence=ev)
+    rest = 8 - n - e - h - f
+    as_block = p["p_block"] * p["p_seen_empty"] ** e * p["p_hidden"] ** h * p["p_faint"] ** f * p["p_fn"] ** rest
+    as_noise = p["p_fp"] ** n
+    best = steps[0][2][0]
+    assert math.isclose(best.probability, max(as_block, as_noise), rel_tol=1e-9)
+    assert (blocks == [Block("d22", 0, 0, 0, "r")]) == (as_block > as_noise)
+
+
+def test_faint_bins_of_another_colour_are_false_negatives():
+    kb = kb3()
+    p = params(kb)
+    bins = [Bin(x, z, y, "r") for (x, z, y) in CUBE[:4]]
+    ev = _states(0, 0, 4, colour="g")(CUBE[4:])
+    _, steps = block_grouping.run(kb, bins, evidence=ev)
+    assert math.isclose(steps[0][2][0].probability, p["p_block"] * p["p_fn"] ** 4, rel_tol=1e-9)
+
+
+def test_a_block_whose_back_half_is_hidden_is_placed_over_it():
+    """The front half of d22(0,0,0,b) seen; the bins behind it unknown, those in front seen empty."""
+    front = [Bin(x, 0, y, "b") for x in (0, 1) for y in (0, 1)]
+    behind = frozenset((x, 1, y) for x in (0, 1) for y in (0, 1))
+    around = frozenset((x, z, y) for x in range(-2, 4) for z in range(-2, 4) for y in (0, 1)) - behind
+    ev = Evidence(around - {(b.x, b.z, b.y) for b in front}, behind)
+    assert group_blocks(front, evidence=ev) == [Block("d22", 0, 0, 0, "b")]
+    # Without the evidence (the thesis) the window shifted onto the empty bins ties with it.
+    _, steps = block_grouping.run(kb3(), front, k=2)
+    tied = steps[0][2]
+    assert len(tied) == 2 and math.isclose(tied[0].probability, tied[1].probability, rel_tol=1e-9)
+    assert {e.with_functor("block")[0][:2] for e in tied} == {(0, 0), (0, -1)}
+
+
+def test_bins_seen_empty_are_not_filled_by_a_block():
+    # Three bins make a block in the thesis (table 5.1); with the other five seen empty they are noise.
+    three = [Bin(x, z, y, "y") for (x, z, y) in CUBE[:3]]
+    assert group_blocks(three) == [Block("d22", 0, 0, 0, "y")]
+    ev = Evidence(frozenset((x, z, y) for x in range(-2, 4) for z in range(-2, 4) for y in (0, 1)) -
+                  {(b.x, b.z, b.y) for b in three})
+    assert group_blocks(three, evidence=ev) == []
 
 
 # --- step IV --------------------------------------------------------------------------

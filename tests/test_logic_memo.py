@@ -22,7 +22,7 @@ from duplog.errors import AssemblyError
 from duplog.evaluation.generate import generate
 from duplog.logic import assembly_grouping, block_grouping
 from duplog.logic.engine import KB_DIR, Explanation, KnowledgeBase, moved
-from duplog.representation import Bin, Block
+from duplog.representation import Bin, Block, Evidence
 
 from test_logic import visible_bins
 
@@ -119,6 +119,69 @@ def test_step3_group_moved_anywhere_is_grounded_once(kbs):
             want = fresh.explain(block_grouping.GOAL, block_grouping.query_facts("g", [(1, bins)], {}, worth, N), k=2)
             same_explanations(got, want)
     assert memo.groundings == before              # inside G, off its edge: the same pieces
+
+
+def random_evidence(rng, group, layer, colour):
+    """Free-space evidence around a group: each bin near it not in it seen empty, unknown, faint or nothing."""
+    held = {(b.x, b.z, b.y) for b in group}
+    empty, unknown, faint = set(), set(), {}
+    for x in range(min(b.x for b in group) - 1, max(b.x for b in group) + 2):
+        for z in range(min(b.z for b in group) - 1, max(b.z for b in group) + 2):
+            for y in (2 * layer, 2 * layer + 1):
+                if (x, z, y) in held:
+                    continue
+                kind = rng.choice(["empty", "empty", "unknown", "unknown", "faint", "other", None])
+                if kind == "empty":
+                    empty.add((x, z, y))
+                elif kind == "unknown":
+                    unknown.add((x, z, y))
+                elif kind == "faint":
+                    faint[(x, z, y)] = colour
+                elif kind == "other":
+                    faint[(x, z, y)] = rng.choice([c for c in "rgby" if c != colour] + [""])
+    return Evidence(frozenset(empty), frozenset(unknown), faint)
+
+
+def test_step3_memo_with_free_space_evidence_equals_fresh_grounding(kbs):
+    """The evidence is data relative to each window (missing/6): memo and fresh grounding agree."""
+    rng = random.Random(29)
+    memo, fresh = kbs["memo3"], kbs["fresh3"]
+    worth = block_grouping.worth_seen_counts(fresh)
+    kinds = set()
+    for colour, layer, group, taken in step3_groups(rng, 160):
+        ev = random_evidence(rng, group, layer, colour)
+        origin = (min(b.x for b in group), min(b.z for b in group), layer)
+        canonical = block_grouping.query_facts(colour, [(layer, group)], taken, worth, N, origin, ev)
+        absolute = block_grouping.query_facts(colour, [(layer, group)], taken, worth, N, evidence=ev)
+        rename = moved(origin, block_grouping.POSITIONS)
+        got = [Explanation(e.probability, tuple(sorted(rename(f, a) for f, a in e.facts)))
+               for e in block_grouping.explain_group(memo, canonical, k=3)]
+        want = fresh.explain(block_grouping.GOAL, absolute, k=3)
+        same_explanations(got, want)
+        kinds |= {tuple(v > 0 for v in a[3:]) for f, a in absolute if f == "missing"}
+    assert (True, True, True) in kinds and (False, True, False) in kinds   # E, H and F all met
+
+
+def test_step3_group_moved_with_its_evidence_is_grounded_once(kbs):
+    memo = kbs["memo3"]
+    shape = [(0, 0, 0), (0, 0, 1), (1, 0, 0), (1, 0, 1)]        # the front half of a block
+    behind = [(0, 1, 0), (0, 1, 1), (1, 1, 0), (1, 1, 1)]
+
+    def scene(x0, z0, layer):
+        bins = [Bin(x0 + x, z0 + z, 2 * layer + y, "b") for x, z, y in shape]
+        hidden = frozenset((x0 + x, z0 + z, 2 * layer + y) for x, z, y in behind)
+        near = frozenset((x0 + x, z0 + z, 2 * layer + y) for x in range(-2, 4) for z in range(-2, 4)
+                         for y in (0, 1)) - hidden - {(b.x, b.z, b.y) for b in bins}
+        return bins, Evidence(near, hidden)
+
+    bins, ev = scene(-2, -2, 0)
+    first = block_grouping.run(memo, bins, evidence=ev)[0]
+    assert first == [Block("d22", -2, -2, 0, "b")]
+    before = memo.groundings
+    for x0, z0, layer in ((0, 0, 1), (1, -3, 2), (-1, 1, 3)):
+        bins, ev = scene(x0, z0, layer)
+        assert block_grouping.run(memo, bins, evidence=ev)[0] == [Block("d22", x0, z0, layer, "b")]
+    assert memo.groundings == before              # the same pieces, moved
 
 
 def step4_scenes(rng, count, open_domain=False):

@@ -37,10 +37,13 @@ def knowledge_base(name_or_path, domain=DEFAULT_DOMAIN):
     return kb
 
 
-def group_blocks(bins, kb=None):
-    """Step III: bins -> the block representation, a sorted list of d22 Blocks."""
+def group_blocks(bins, kb=None, evidence=None):
+    """Step III: bins -> the block representation, a sorted list of d22 Blocks.
+
+    ``evidence``: the scan's Evidence from free space (duplog.vision.freespace), or None.
+    """
     from duplog.logic import block_grouping
-    blocks, _ = block_grouping.run(kb or knowledge_base(block_grouping.KB_NAME), bins)
+    blocks, _ = block_grouping.run(kb or knowledge_base(block_grouping.KB_NAME), bins, evidence=evidence)
     return blocks
 
 
@@ -51,7 +54,7 @@ def group_assembly(blocks, kb=None):
     return assembly
 
 
-def group_jointly(bins):
+def group_jointly(bins, evidence=None):
     """Steps III and IV, step III's ties judged by step IV: (blocks, assembly); see duplog.logic.joint."""
     from duplog.logic.joint import group_jointly as joint
-    return joint(bins)
+    return joint(bins, evidence=evidence)

@@ -43,7 +43,7 @@ def layer_queries(bins):
     return [(layer, colour, sorted(parts[(layer, colour)])) for layer, colour in keys]
 
 
-def query_facts(colour, parts, taken=None, worth=None, n=N, origin=None):
+def query_facts(colour, parts, taken=None, worth=None, n=N, origin=None, evidence=None):
     """The data facts of one grouping query (see the head of kb/block_grouping.pl).
 
     ``parts``: [(layer, bins)], the bins D' of colour ``colour`` per block
@@ -52,18 +52,40 @@ def query_facts(colour, parts, taken=None, worth=None, n=N, origin=None):
     (None: every window); ``n``: CR1's bound (a window's columns outside G
     count among its unavailable ones, T).  With ``origin`` (x, z, layer)
     every coordinate and layer is given relative to it (the query's
-    canonical form).  Returns [(functor, args)].
+    canonical form).  ``evidence``: an Evidence (free space) or None; with
+    it each window's missing bins are counted as seen empty, unknown or
+    faint (``missing`` facts) and ``worth`` holds the (N, E, H, F) that
+    worth_seen/4 admits.  Returns [(functor, args)].
     """
     ox, oz, ol = origin or (0, 0, 0)
     facts = []
     for layer, bins in parts:
+        state = None
+        if evidence is not None:
+            def state(x, z, row, layer=layer):
+                return evidence.state(x + ox, z + oz, BINS_PER_LAYER * layer + row)
         facts += _layer_facts(layer - ol, colour, [(b.x - ox, b.z - oz, b.y) for b in bins],
                               {(x - ox, z - oz) for x, z in (taken or {}).get(layer, ())}, worth,
-                              lambda x, z: -n <= x + ox < n and -n <= z + oz < n)
+                              lambda x, z: -n <= x + ox < n and -n <= z + oz < n, state)
     return facts
 
 
-def _layer_facts(layer, colour, cells, taken, worth, in_grid):
+def _window_evidence(qx, qz, cells, colour, state):
+    """(E, H, F): of window (qx, qz)'s bins not in ``cells``, those seen empty, unknown, faint of ``colour``."""
+    e = h = f = 0
+    for i in (0, 1):
+        for k in (0, 1):
+            for row in range(BINS_PER_LAYER):
+                if (qx + i, qz + k, row) in cells:
+                    continue
+                s = state(qx + i, qz + k, row)
+                e += s == "empty"
+                h += s == "unknown"
+                f += s == colour
+    return e, h, f
+
+
+def _layer_facts(layer, colour, cells, taken, worth, in_grid, state=None):
     columns = {}
     for x, z, _y in cells:
         columns[(x, z)] = columns.get((x, z), 0) + 1
@@ -73,7 +95,13 @@ def _layer_facts(layer, colour, cells, taken, worth, in_grid):
             for dz in (0, 1):
                 q = (x - dx, z - dz)
                 windows[q] = windows.get(q, 0) + n
-    if worth is not None:
+    seen = {}
+    if state is not None:
+        held = {(x, z, y % BINS_PER_LAYER) for x, z, y in cells}
+        seen = {q: _window_evidence(q[0], q[1], held, colour, state) for q in windows}
+        if worth is not None:
+            windows = {q: n for q, n in windows.items() if (n,) + seen[q] in worth}
+    elif worth is not None:
         windows = {q: n for q, n in windows.items() if n in worth}
     facts = [("group", (layer, colour))]
     facts += [("column", (x, z, layer, n)) for (x, z), n in sorted(columns.items())]
@@ -81,6 +109,8 @@ def _layer_facts(layer, colour, cells, taken, worth, in_grid):
         cells = [(qx + i, qz + k) for i in (0, 1) for k in (0, 1)]
         # T: columns a block of this window cannot have (CR7 against R, CR1)
         facts.append(("window", (qx, qz, layer, n, sum(c in taken or not in_grid(*c) for c in cells))))
+        if state is not None:
+            facts.append(("missing", (qx, qz, layer) + seen[(qx, qz)]))
         facts += [("covers", (qx, qz, x, z, layer)) for (x, z) in cells if (x, z) in columns]
     near = {}
     for q in windows:
@@ -108,22 +138,37 @@ def worth_counts(kb):
     return cached
 
 
+def worth_seen_counts(kb):
+    """The (N, E, H, F) worth_seen/4 of the knowledge base admits (windows with free-space evidence).
+
+    None when the knowledge base has no worth_seen/4 (every window is sent).
+    """
+    cached = getattr(kb, "_worth_seen", False)
+    if cached is False:
+        cached = (frozenset(tuple(args) for args in kb.facts("worth_seen", 4))
+                  if kb.defines("worth_seen", 4) else None)
+        kb._worth_seen = cached
+    return cached
+
+
 def grid_bound(kb):
     """CR1's n as the knowledge base's domain states it (grid_bound/1; duplog.grid.N without one)."""
     rows = kb.facts("grid_bound", 1)
     return int(rows[0][0]) if rows else N
 
 
-def run(kb, bins, k=1):
+def run(kb, bins, k=1, evidence=None):
     """Algorithm 1 with knowledge base ``kb`` (a KnowledgeBase) on a bin representation.
 
-    Returns (blocks, steps): the block representation R, and per query
-    (colour, layers, [Explanation]) with up to k explanations, best first.
+    ``evidence``: the scan's Evidence from free space, or None (the thesis:
+    every missing bin a false negative).  Returns (blocks, steps): the block
+    representation R, and per query (colour, layers, [Explanation]) with up
+    to k explanations, best first.
     """
-    return run_queries(kb, layer_queries(bins), k=k)
+    return run_queries(kb, layer_queries(bins), k=k, evidence=evidence)
 
 
-def run_queries(kb, parts, k=1):
+def run_queries(kb, parts, k=1, evidence=None):
     """Algorithm 1 over given parts [(layer, colour, bins)].
 
     The colours follow in SR2 order (r, g, b, y): the blocks found for
@@ -135,7 +180,7 @@ def run_queries(kb, parts, k=1):
     """
     found = []
     steps = []
-    worth = worth_counts(kb)
+    worth = worth_counts(kb) if evidence is None else worth_seen_counts(kb)
     order = {c: i for i, c in enumerate(COLOURS)}
     by_colour = {}
     for layer, colour, part in parts:
@@ -143,11 +188,12 @@ def run_queries(kb, parts, k=1):
     # Every group's pieces as they are when no block of an earlier colour is
     # near (nearly always): grounded up front, in parallel where there are cores.
     kb.ground_many((GOAL, data) for colour, lp in by_colour.items()
-                   for (_, facts), _ in _group_queries(kb, colour, lp, {}, worth) for data, _ in pieces(facts))
+                   for (_, facts), _ in _group_queries(kb, colour, lp, {}, worth, evidence)
+                   for data, _ in pieces(facts))
     for colour in sorted(by_colour, key=order.get):
         layer_parts = sorted(by_colour[colour], key=lambda lp: -lp[0])
         taken = {layer: ground_columns(found, layer) for layer, _ in layer_parts}
-        expl = _explain_components(kb, colour, layer_parts, taken, worth, k)
+        expl = _explain_components(kb, colour, layer_parts, taken, worth, k, evidence)
         steps.append((colour, [layer for layer, _ in layer_parts], expl))
         if expl:
             for x, z, l, c in expl[0].with_functor("block"):
@@ -179,7 +225,7 @@ def components(bins):
     return [sorted(g) for _, g in sorted(groups.items())]
 
 
-def _explain_components(kb, colour, layer_parts, taken, worth, k):
+def _explain_components(kb, colour, layer_parts, taken, worth, k, evidence=None):
     """The k best groupings of one colour query, asked component by component.
 
     The grouping query is a conjunction over columns and overlapping pairs of
@@ -195,7 +241,7 @@ def _explain_components(kb, colour, layer_parts, taken, worth, k):
     from duplog.logic.engine import Explanation
 
     per = []
-    for (goal, facts), rename in _group_queries(kb, colour, layer_parts, taken, worth):
+    for (goal, facts), rename in _group_queries(kb, colour, layer_parts, taken, worth, evidence):
         expl = [_moved(e, rename) for e in explain_group(kb, facts, k)]
         if not expl:
             return []
@@ -209,7 +255,7 @@ def _explain_components(kb, colour, layer_parts, taken, worth, k):
             for p, picked in combos]
 
 
-def _group_queries(kb, colour, layer_parts, taken, worth):
+def _group_queries(kb, colour, layer_parts, taken, worth, evidence=None):
     """[((goal, facts), rename)]: the query of each group of a colour's bins, relative to its corner."""
     from duplog.logic.engine import moved
 
@@ -218,7 +264,7 @@ def _group_queries(kb, colour, layer_parts, taken, worth):
     for layer, bins in layer_parts:
         for group in components(bins):
             origin = (min(b.x for b in group), min(b.z for b in group), layer)
-            facts = tuple(query_facts(colour, [(layer, group)], taken, worth, n, origin))
+            facts = tuple(query_facts(colour, [(layer, group)], taken, worth, n, origin, evidence))
             out.append(((GOAL, facts), moved(origin, POSITIONS)))
     return out
 
@@ -238,6 +284,7 @@ def pieces(facts):
     group = [a for f, a in facts if f == "group"]
     columns = {a[:2]: a for f, a in facts if f == "column"}
     windows = {a[:2]: a for f, a in facts if f == "window"}
+    missing = {a[:2]: a for f, a in facts if f == "missing"}
     layer, colour = group[0]
     first = {}
     for f, a in facts:
@@ -258,6 +305,8 @@ def pieces(facts):
             data.append(("column", (0, 0) + columns[(x, z)][2:]))
         for qx, qz in sorted(over.get((x, z), ())):
             data.append(("window", (qx - x, qz - z) + windows[(qx, qz)][2:]))
+            if (qx, qz) in missing:
+                data.append(("missing", (qx - x, qz - z) + missing[(qx, qz)][2:]))
             if (x, z) in columns:
                 data.append(("covers", (qx - x, qz - z, 0, 0, layer)))
         for x1, z1, x2, z2, l in first.get((x, z), ()):

@@ -50,7 +50,7 @@ def tied_groupings(steps):
     return options
 
 
-def group_jointly(bins, ties=TIES, max_combinations=MAX_COMBINATIONS, kb3=None, kb4=None):
+def group_jointly(bins, ties=TIES, max_combinations=MAX_COMBINATIONS, kb3=None, kb4=None, evidence=None):
     """Steps III and IV, step III's ties broken by step IV: (blocks, assembly).
 
     Step III is asked for its ``ties`` best explanations per colour query;
@@ -58,11 +58,12 @@ def group_jointly(bins, ties=TIES, max_combinations=MAX_COMBINATIONS, kb3=None, 
     at most ``max_combinations`` combinations (in order, the first
     explanations first) are given to step IV, and the combination whose
     assembly is most probable wins, the first on a tie.  ``kb3``, ``kb4``:
-    KnowledgeBases (default: kb/block_grouping.pl and kb/assembly_grouping.pl).
+    KnowledgeBases (default: kb/block_grouping.pl and kb/assembly_grouping.pl);
+    ``evidence``: the scan's Evidence from free space, for step III (or None).
     """
     kb3 = kb3 or knowledge_base(block_grouping.KB_NAME)
     kb4 = kb4 or knowledge_base(assembly_grouping.KB_NAME)
-    first, steps = block_grouping.run(kb3, bins, k=ties)
+    first, steps = block_grouping.run(kb3, bins, k=ties, evidence=evidence)
     options = tied_groupings(steps)
     if all(len(o) == 1 for o in options):
         return first, assembly_grouping.run(kb4, first)[0]
