@@ -50,7 +50,9 @@ class ScanResult:
     cloud: (xyz (N, 3) float32 octree coordinates, rgb (N, 3) uint8), p1;
     bins: list of Bin (step II); blocks: list of d22 Block (step III, s1);
     assembly: list of Block (step IV, s2); capture: the CaptureSettings used;
-    corrections: view -> integration.Correction; times: step -> seconds.
+    corrections: view -> integration.Correction; times: step -> seconds;
+    evidence: the representation.Evidence from free space step III weighed,
+    space: the vision.freespace.FreeSpace it came from (both None when not used).
     """
 
     percepts: dict
@@ -61,6 +63,8 @@ class ScanResult:
     capture: object = None
     corrections: dict = field(default_factory=dict)
     times: dict = field(default_factory=dict)
+    evidence: object = None
+    space: object = None
 
 
 # --- the steps ----------------------------------------------------------------
@@ -77,10 +81,10 @@ def frames_to_percepts(frames, threshold, registration="auto"):
     return out
 
 
-def group_blocks(bins):
-    """Step III: list of Bin -> list of d22 Block (the block representation)."""
+def group_blocks(bins, evidence=None):
+    """Step III: list of Bin -> list of d22 Block (the block representation); ``evidence``: free space or None."""
     from duplog import logic
-    return logic.group_blocks(bins)
+    return logic.group_blocks(bins, evidence=evidence)
 
 
 def group_assembly(blocks):
@@ -89,11 +93,15 @@ def group_assembly(blocks):
     return logic.group_assembly(blocks)
 
 
-def run_steps(percepts, capture=None, octree=None, refine=True, joint=True, progress=None):
+def run_steps(percepts, capture=None, octree=None, refine=True, joint=True, progress=None,
+              free_space=True):
     """Steps I b to IV on percepts (view -> (xyz, rgb) camera mm); returns a ScanResult.
 
     ``joint``: break step III's ties by step IV (:func:`duplog.logic.group_jointly`);
     without it, steps III and IV run one after the other as in the thesis.
+    ``free_space``: step III weighs missing bins by what the depth rays saw
+    of them (duplog.vision.freespace); without it every missing bin is a
+    false negative, as in the thesis.
     ``progress(text)``, if given, is told before each step.
     """
     say = progress or (lambda text: None)
@@ -112,24 +120,33 @@ def run_steps(percepts, capture=None, octree=None, refine=True, joint=True, prog
     say(f"step II: segmenting {len(cloud[0])} points into bins")
     bins = segment(cloud[0], cloud[1], octree)
     times["II segmentation"] = _lap(t)
+    evidence = space = None
+    if free_space:
+        from duplog.vision import freespace
+        t = time.perf_counter()
+        say("step II: free space, the bins the depth rays passed through")
+        space = freespace.free_space(percepts, capture, octree, corrections)
+        evidence = freespace.evidence(space, cloud, bins, octree)
+        times["II free space"] = _lap(t)
     say(f"steps III and IV: grouping {len(bins)} bins into blocks and the assembly (ProbLog)")
-    blocks, assembly = group(bins, joint, times)
-    return ScanResult(percepts, cloud, bins, blocks, assembly, capture, corrections, times)
+    blocks, assembly = group(bins, joint, times, evidence)
+    return ScanResult(percepts, cloud, bins, blocks, assembly, capture, corrections, times, evidence, space)
 
 
-def group(bins, joint=True, times=None):
+def group(bins, joint=True, times=None, evidence=None):
     """Steps III and IV on bins: (blocks, assembly); their times into ``times`` if given.
 
-    ``joint``: step III's ties judged by step IV (:func:`duplog.logic.group_jointly`).
+    ``joint``: step III's ties judged by step IV (:func:`duplog.logic.group_jointly`);
+    ``evidence``: the Evidence from free space step III weighs (None: the thesis).
     """
     times = {} if times is None else times
     t = time.perf_counter()
     if joint:
         from duplog.logic import group_jointly
-        blocks, assembly = group_jointly(bins)
+        blocks, assembly = group_jointly(bins, evidence)
         times["III+IV joint"] = _lap(t)
     else:
-        blocks = group_blocks(bins)
+        blocks = group_blocks(bins, evidence)
         times["III blocks"] = _lap(t)
         t = time.perf_counter()
         assembly = group_assembly(blocks)

@@ -266,13 +266,14 @@ def nearest_hue(median, octree):
     return out
 
 
-def segment_arrays(xyz, rgb, octree=None, y_scale=Y_SCALE, require_inside=True):
+def segment_arrays(xyz, rgb, octree=None, y_scale=Y_SCALE, require_inside=True, stud_rule=True):
     """Step II in arrays: a cloud in octree coordinates -> Segmentation.
 
     xyz: (n, 3) float32 octree coordinates (p1); rgb: (n, 3) uint8.
     Raises EmptyCloudError for an empty cloud, NotInGridError when no point
     lies inside grid G (with ``require_inside``).  NaN points are dropped
-    (counted in ``dropped_nan``).
+    (counted in ``dropped_nan``).  Without ``stud_rule`` a bin needs only
+    t_minpoints points.
     """
     octree = octree or OctreeSettings()
     xyz, rgb = check_cloud(xyz, rgb, "the cloud", allow_nan=True)
@@ -283,7 +284,7 @@ def segment_arrays(xyz, rgb, octree=None, y_scale=Y_SCALE, require_inside=True):
     sub = cell_index(xyz, octree, y_scale)
     we, le = _grid_shape(octree)
     kept, counts, median, inside = _median_in_cells(
-        sub, rgb, we * we * le, octree.t_minpoints, upper_min(octree), _interior(octree))
+        sub, rgb, we * we * le, octree.t_minpoints, upper_min(octree) if stud_rule else 0, _interior(octree))
     if inside == 0 and require_inside:
         raise NotInGridError(
             "no point of the cloud lies inside grid G: calibrate the camera "
