@@ -61,6 +61,7 @@ def run_one(task, emit=None):
     from duplog.representation import Bin, order_key
     from duplog.settings import OctreeSettings
     from duplog.sim import Simulator
+    from duplog.vision import freespace
     from duplog.vision.segmentation import qualitative, segment_arrays
 
     k, seed, level = task["k"], task["seed"], task["level"]
@@ -83,6 +84,8 @@ def run_one(task, emit=None):
     # The thesis's way in the same run: step III's first optimum, then step IV.
     from duplog import logic
     plain = score(truth, logic.group_assembly(logic.group_blocks(result.bins)), vis=vis)
+    # Jointly, without the evidence from free space (every missing bin P_fn, as before it).
+    blind = score(truth, logic.group_jointly(result.bins)[1], vis=vis)
     step, iv_alone = None, None
     if not s.exact:
         step, iv_alone = first_failing_step(truth, vis, result)
@@ -97,6 +100,8 @@ def run_one(task, emit=None):
         "d22_precision": sp, "d22_recall": sr,
         "failing_step": step, "iv_alone": iv_alone,
         "first_exact": plain.exact, "first_tp": plain.tp, "first_fp": plain.fp, "first_fn": plain.fn,
+        "no_free_space": {"exact": blind.exact, "tp": blind.tp, "fp": blind.fp, "fn": blind.fn,
+                          "failures": [[f.cls, f.reason] for f in blind.failures]},
         "temperature": light.temperature, "elevation": light.elevation, "azimuth": light.azimuth,
         "face_ratio": face_ratio(options, light),
         "seconds": seconds, "steps": result.times,
@@ -114,7 +119,7 @@ def run_one(task, emit=None):
         o = (picked if use_picked else OctreeSettings()).with_changes(colour_rule=rule)
         bins = sorted((Bin(int(x), int(z), int(y), str(c)) for (x, z, y), c in
                        zip(seg.keys.tolist(), qualitative(seg.median, o).tolist()) if c), key=order_key)
-        _, assembly = logic.group_jointly(bins)
+        _, assembly = logic.group_jointly(bins, freespace.evidence(result.space, result.cloud, bins, o))
         v = score(truth, assembly, vis=vis)
         wrong = sum(1 for b in bins if (b.x, b.z, b.y) in occ and occ[(b.x, b.z, b.y)] != b.c)
         row[name] = {"exact": v.exact, "tp": v.tp, "fp": v.fp, "fn": v.fn, "wrong_bins": wrong,
@@ -292,6 +297,16 @@ def report(rows, args, wall):
         lines.append(f"- noise level {lv}: first optimum: exact "
                      f"{sum(r['first_exact'] for r in rs) / len(rs):.1%}, block F1 {_f1(first):.3f}; "
                      f"joint: exact {_rate(rs):.1%}, block F1 {_f1(rs):.3f}")
+    lines += ["", "Without the evidence from free space (steps III and IV jointly, every missing "
+              "bin of a block a false negative P_fn, as before it), on the same bins in the same run:", ""]
+    for lv in sorted({r["level"] for r in rows}, key=_level_key):
+        rs = [r for r in rows if r["level"] == lv and "no_free_space" in r]
+        if rs:
+            blind = [r["no_free_space"] for r in rs]
+            fails = Counter(c for b in blind for c, _ in b.get("failures", ()))
+            lines.append(f"- noise level {lv}: exact {_rate(blind):.1%}, block F1 {_f1(blind):.3f}; "
+                         f"with it {_rate(rs):.1%}, {_f1(rs):.3f}; failures without it: "
+                         + (", ".join(f"{c} {n}" for c, n in sorted(fails.items())) or "-"))
     lines += ["", "## Colours: rules and picks on the same bins", "",
               "Default o1: the chroma rule with o1's default colours (no colorpick). Picked: o1's "
               "colours and spreads from a colour calibration (duplog.scan.simulated_colours) under "
