@@ -174,9 +174,10 @@ def occupied_bins(blocks):
 
 @dataclass(frozen=True)
 class Evidence:
-    """What a scan's depth rays say of the bins that hold no bin fact (beyond the thesis).
+    """What a scan's depth rays say of the bins of grid G (beyond the thesis).
 
-    ``empty``: bins (x, z, y) that rays passed through (seen empty);
+    ``empty``: bins (x, z, y) that rays passed through (seen empty; a bin
+    with a bin fact among them holds points of a misplaced view);
     ``unknown``: bins no ray reached and (nearly) no point fell in (hidden);
     ``faint``: {(x, z, y): colour} of the other bins that hold points, too
     few for a bin (t_minpoints, the stud rule), named by their median colour

@@ -177,23 +177,28 @@ def test_blocks_found_before_in_a_layer_are_respected():
 
 # --- step III: evidence from free space ---------------------------------------------------
 
-def _states(e, h, f, colour="r"):
-    """Evidence over the 8 - n missing bins of d22(0,0,0): e seen empty, h unknown, f faint of colour."""
-    return lambda missing: Evidence(frozenset(missing[:e]), frozenset(missing[e:e + h]),
+def _states(e, h, f, colour="r", through=()):
+    """Evidence over the 8 - n missing bins of d22(0,0,0): e seen empty, h unknown, f faint of colour;
+    the bins ``through`` (held ones) seen empty too."""
+    return lambda missing: Evidence(frozenset(missing[:e]) | frozenset(through), frozenset(missing[e:e + h]),
                                     {b: colour for b in missing[e + h:e + h + f]})
 
 
-@pytest.mark.parametrize("n, e, h, f", [(4, 0, 4, 0), (4, 4, 0, 0), (2, 0, 6, 0), (2, 0, 0, 6), (1, 0, 7, 0),
-                                        (3, 2, 3, 0), (6, 0, 1, 1), (5, 0, 0, 3), (2, 3, 3, 0), (8, 0, 0, 0)])
-def test_missing_bins_are_weighed_by_what_the_rays_saw(n, e, h, f):
-    """P_block * P_seen_empty^E * P_hidden^H * P_faint^F * P_fn^rest against the bins as noise."""
+@pytest.mark.parametrize("n, e, h, f, t", [(4, 0, 4, 0, 0), (4, 4, 0, 0, 0), (2, 0, 6, 0, 0), (2, 0, 0, 6, 0),
+                                           (1, 0, 7, 0, 0), (3, 2, 3, 0, 0), (6, 0, 1, 1, 0), (5, 0, 0, 3, 0),
+                                           (2, 3, 3, 0, 0), (8, 0, 0, 0, 0), (8, 0, 0, 0, 1), (8, 0, 0, 0, 4),
+                                           (6, 0, 2, 0, 2), (4, 0, 4, 0, 1)])
+def test_bins_are_weighed_by_what_the_rays_saw(n, e, h, f, t):
+    """P_block * P_seen_empty^(E+S) * P_hidden^H * P_faint^F * P_fn^rest against the bins as noise
+    (S: held bins the rays saw through)."""
     kb = kb3()
     p = params(kb)
     bins = [Bin(x, z, y, "r") for (x, z, y) in CUBE[:n]]
-    ev = _states(e, h, f)(CUBE[n:])
+    ev = _states(e, h, f, through=CUBE[:t])(CUBE[n:])
     blocks, steps = block_grouping.run(kb, bins, evidence=ev)
     rest = 8 - n - e - h - f
-    as_block = p["p_block"] * p["p_seen_empty"] ** e * p["p_hidden"] ** h * p["p_faint"] ** f * p["p_fn"] ** rest
+    as_block = (p["p_block"] * p["p_seen_empty"] ** (e + t) * p["p_hidden"] ** h * p["p_faint"] ** f
+                * p["p_fn"] ** rest)
     as_noise = p["p_fp"] ** n
     best = steps[0][2][0]
     assert math.isclose(best.probability, max(as_block, as_noise), rel_tol=1e-9)
@@ -221,6 +226,23 @@ def test_a_block_whose_back_half_is_hidden_is_placed_over_it():
     tied = steps[0][2]
     assert len(tied) == 2 and math.isclose(tied[0].probability, tied[1].probability, rel_tol=1e-9)
     assert {e.with_functor("block")[0][:2] for e in tied} == {(0, 0), (0, -1)}
+
+
+def test_a_block_is_not_placed_on_bins_the_rays_saw_through():
+    """Six bins of d22(0,0,0,g) seen, two hidden; a misplaced view adds the four bins of the
+    columns (0, 2) and (1, 2), which other views' rays pass through.  Without the evidence of
+    them the windows (0, 0) and (0, 1) tie; with it the block is (0, 0)."""
+    held = [(0, 0, 0), (1, 0, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1), (1, 1, 1)]
+    stray = [(0, 2, 1), (1, 2, 1), (0, 2, 0), (1, 2, 0)]
+    bins = [Bin(x, z, y, "g") for x, z, y in held + stray]
+    hidden = frozenset({(0, 1, 0), (1, 1, 0)})
+    around = frozenset((x, z, y) for x in range(-2, 4) for z in range(-2, 5) for y in (0, 1))
+    blind = Evidence(around - set(held) - set(stray) - hidden, hidden)
+    _, steps = block_grouping.run(kb3(), bins, k=2, evidence=blind)
+    tied = steps[0][2]
+    assert math.isclose(tied[0].probability, tied[1].probability, rel_tol=1e-9)
+    seen = Evidence(blind.empty | set(stray), hidden)
+    assert group_blocks(bins, evidence=seen) == [Block("d22", 0, 0, 0, "g")]
 
 
 def test_bins_seen_empty_are_not_filled_by_a_block():

@@ -122,9 +122,11 @@ def test_step3_group_moved_anywhere_is_grounded_once(kbs):
 
 
 def random_evidence(rng, group, layer, colour):
-    """Free-space evidence around a group: each bin near it not in it seen empty, unknown, faint or nothing."""
+    """Free-space evidence around a group: each bin near it not in it seen empty, unknown, faint or
+    nothing; some of its own bins seen through."""
     held = {(b.x, b.z, b.y) for b in group}
-    empty, unknown, faint = set(), set(), {}
+    empty = {b for b in held if rng.random() < 0.15}     # bins the rays saw through all the same
+    unknown, faint = set(), {}
     for x in range(min(b.x for b in group) - 1, max(b.x for b in group) + 2):
         for z in range(min(b.z for b in group) - 1, max(b.z for b in group) + 2):
             for y in (2 * layer, 2 * layer + 1):
@@ -143,7 +145,7 @@ def random_evidence(rng, group, layer, colour):
 
 
 def test_step3_memo_with_free_space_evidence_equals_fresh_grounding(kbs):
-    """The evidence is data relative to each window (missing/6): memo and fresh grounding agree."""
+    """The evidence is data relative to each window (rays/7): memo and fresh grounding agree."""
     rng = random.Random(29)
     memo, fresh = kbs["memo3"], kbs["fresh3"]
     worth = block_grouping.worth_seen_counts(fresh)
@@ -158,8 +160,9 @@ def test_step3_memo_with_free_space_evidence_equals_fresh_grounding(kbs):
                for e in block_grouping.explain_group(memo, canonical, k=3)]
         want = fresh.explain(block_grouping.GOAL, absolute, k=3)
         same_explanations(got, want)
-        kinds |= {tuple(v > 0 for v in a[3:]) for f, a in absolute if f == "missing"}
-    assert (True, True, True) in kinds and (False, True, False) in kinds   # E, H and F all met
+        kinds |= {tuple(v > 0 for v in a[3:]) for f, a in absolute if f == "rays"}
+    assert {k[:3] for k in kinds} >= {(True, True, True), (False, True, False)}   # E, H and F all met
+    assert {k[3] for k in kinds} == {False, True}                                 # and S
 
 
 def test_step3_group_moved_with_its_evidence_is_grounded_once(kbs):

@@ -54,8 +54,8 @@ def query_facts(colour, parts, taken=None, worth=None, n=N, origin=None, evidenc
     every coordinate and layer is given relative to it (the query's
     canonical form).  ``evidence``: an Evidence (free space) or None; with
     it each window's missing bins are counted as seen empty, unknown or
-    faint (``missing`` facts) and ``worth`` holds the (N, E, H, F) that
-    worth_seen/4 admits.  Returns [(functor, args)].
+    faint, and its bins seen through (``rays`` facts), and ``worth`` holds
+    the (N, E, H, F, S) that worth_seen/5 admits.  Returns [(functor, args)].
     """
     ox, oz, ol = origin or (0, 0, 0)
     facts = []
@@ -71,18 +71,20 @@ def query_facts(colour, parts, taken=None, worth=None, n=N, origin=None, evidenc
 
 
 def _window_evidence(qx, qz, cells, colour, state):
-    """(E, H, F): of window (qx, qz)'s bins not in ``cells``, those seen empty, unknown, faint of ``colour``."""
-    e = h = f = 0
+    """(E, H, F, S) of window (qx, qz): of its bins not in ``cells``, those seen
+    empty, unknown, faint of ``colour``; of those in ``cells``, those seen empty."""
+    e = h = f = through = 0
     for i in (0, 1):
         for k in (0, 1):
             for row in range(BINS_PER_LAYER):
-                if (qx + i, qz + k, row) in cells:
-                    continue
                 s = state(qx + i, qz + k, row)
+                if (qx + i, qz + k, row) in cells:
+                    through += s == "empty"
+                    continue
                 e += s == "empty"
                 h += s == "unknown"
                 f += s == colour
-    return e, h, f
+    return e, h, f, through
 
 
 def _layer_facts(layer, colour, cells, taken, worth, in_grid, state=None):
@@ -110,7 +112,7 @@ def _layer_facts(layer, colour, cells, taken, worth, in_grid, state=None):
         # T: columns a block of this window cannot have (CR7 against R, CR1)
         facts.append(("window", (qx, qz, layer, n, sum(c in taken or not in_grid(*c) for c in cells))))
         if state is not None:
-            facts.append(("missing", (qx, qz, layer) + seen[(qx, qz)]))
+            facts.append(("rays", (qx, qz, layer) + seen[(qx, qz)]))
         facts += [("covers", (qx, qz, x, z, layer)) for (x, z) in cells if (x, z) in columns]
     near = {}
     for q in windows:
@@ -139,14 +141,14 @@ def worth_counts(kb):
 
 
 def worth_seen_counts(kb):
-    """The (N, E, H, F) worth_seen/4 of the knowledge base admits (windows with free-space evidence).
+    """The (N, E, H, F, S) worth_seen/5 of the knowledge base admits (windows with free-space evidence).
 
-    None when the knowledge base has no worth_seen/4 (every window is sent).
+    None when the knowledge base has no worth_seen/5 (every window is sent).
     """
     cached = getattr(kb, "_worth_seen", False)
     if cached is False:
-        cached = (frozenset(tuple(args) for args in kb.facts("worth_seen", 4))
-                  if kb.defines("worth_seen", 4) else None)
+        cached = (frozenset(tuple(args) for args in kb.facts("worth_seen", 5))
+                  if kb.defines("worth_seen", 5) else None)
         kb._worth_seen = cached
     return cached
 
@@ -284,7 +286,7 @@ def pieces(facts):
     group = [a for f, a in facts if f == "group"]
     columns = {a[:2]: a for f, a in facts if f == "column"}
     windows = {a[:2]: a for f, a in facts if f == "window"}
-    missing = {a[:2]: a for f, a in facts if f == "missing"}
+    rays = {a[:2]: a for f, a in facts if f == "rays"}
     layer, colour = group[0]
     first = {}
     for f, a in facts:
@@ -305,8 +307,8 @@ def pieces(facts):
             data.append(("column", (0, 0) + columns[(x, z)][2:]))
         for qx, qz in sorted(over.get((x, z), ())):
             data.append(("window", (qx - x, qz - z) + windows[(qx, qz)][2:]))
-            if (qx, qz) in missing:
-                data.append(("missing", (qx - x, qz - z) + missing[(qx, qz)][2:]))
+            if (qx, qz) in rays:
+                data.append(("rays", (qx - x, qz - z) + rays[(qx, qz)][2:]))
             if (x, z) in columns:
                 data.append(("covers", (qx - x, qz - z, 0, 0, layer)))
         for x1, z1, x2, z2, l in first.get((x, z), ()):

@@ -5,7 +5,9 @@ space the ray crossed before that surface is empty: a bin it passes through
 holds nothing that reflects, so it is *seen empty*.  A bin that no ray
 reaches and that holds no point (behind a block, under an overhang, in a
 projector shadow) is *unknown*: a block may well fill it.  Step III weighs a
-missing bin of a candidate block by this (kb/block_grouping.pl).
+missing bin of a candidate block by this, and a bin it holds that the rays
+of two views saw through all the same (its points came from a view the
+refinement left misplaced; kb/block_grouping.pl).
 
 The rays are taken in octree coordinates (p1's frame, :mod:`duplog.vision.integration`):
 each view's camera centre and its points pass through the same affine map

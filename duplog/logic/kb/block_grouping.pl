@@ -20,11 +20,13 @@
 %                             a block of R (CR7) or outside grid G (CR1)
 %   covers(QX, QZ, X, Z, L).  window (QX, QZ) contains column (X, Z)
 %   overlap(X1, Z1, X2, Z2, L).  two windows share a column
-%   missing(X, Z, L, E, H, F).  evidence from free space (when the scan gives it): of the
+%   rays(X, Z, L, E, H, F, S).  evidence from free space (when the scan gives it): of the
 %                             window's 8 - N missing bins, E were seen empty (depth rays
 %                             passed through them), H are unknown (no ray reached them,
 %                             next to no point in them) and F faint (points of colour C,
-%                             too few for a bin); the others hold points of another colour
+%                             too few for a bin), the others hold points of another colour;
+%                             of its N bins, S were seen through all the same (their points
+%                             came from a view the refinement left misplaced)
 % Positions: these rules relate coordinates and layers of data facts to each
 % other and never read one absolutely; what depends on an absolute position
 % (CR1's bound, in T) comes as data.  So a query moved by any offset, its data
@@ -39,14 +41,15 @@
 param(p_block, 0.95).    % a group of bins is a 2x2 Duplo block
 param(p_fn, 0.2).        % a bin of a block is missing (false negative)
 param(p_fp, 0.02).       % a bin is noise (false positive)
-% Beyond the thesis, when the scan gives evidence from free space (missing/6):
+% Beyond the thesis, when the scan gives evidence from free space (rays/7):
 % a missing bin of a block is weighed by what the depth rays say of it.
 param(p_hidden, 0.9).    % ... no ray reached it: nothing could be seen of a block
                          % there; near 1, so hidden halves of blocks cost little
 param(p_faint, 0.9).     % ... it holds a few points of the block's colour (partly
                          % hidden, too few for a bin): as good as hidden
 param(p_seen_empty, 0.001).  % ... rays passed through it: a block cannot be there,
-                         % short of a misaligned view (far below P_fn)
+                         % short of a misaligned view (far below P_fn); the same for
+                         % a bin of the block that holds points the rays saw through
 % A missing bin that holds points of another colour costs P_fn, as in the thesis.
 bins_per_block(8).       % CR2: a 2x2 block fills 2 x 2 x 2 bins
 
@@ -73,19 +76,21 @@ bins_per_column(2).
 candidate_probability(N, P) :- worth(N), block_probability(N, P).
 
 % With evidence from free space: a window holding N bins, of its missing bins
-% E seen empty, H unknown and F faint, is a block with P_block * P_seen_empty^E
-% * P_hidden^H * P_faint^F * P_fn^(8-N-E-H-F); worth considering (worth_seen/4)
-% when that is more probable than its N bins as noise.  A block whose back
-% half is hidden (N = 4, H = 4) then costs 0.95 * 0.9^4 = 0.62, the same bins
-% taken with four bins seen empty 1e-12: step III no longer shifts a block
-% onto empty space.
-seen_probability(N, E, H, F, P) :-
+% E seen empty, H unknown and F faint, and S of its bins seen through, is a
+% block with P_block * P_seen_empty^(E+S) * P_hidden^H * P_faint^F *
+% P_fn^(8-N-E-H-F); worth considering (worth_seen/5) when that is more
+% probable than its N bins as noise.  A block whose back half is hidden
+% (N = 4, H = 4) then costs 0.95 * 0.9^4 = 0.62, the same bins taken with
+% four bins seen empty 1e-12: step III no longer shifts a block onto empty
+% space, nor onto bins that rays of other views saw through.
+seen_probability(N, E, H, F, S, P) :-
     bins_per_block(M), between(1, M, N), R is M - N, between(0, R, E), R1 is R - E,
-    between(0, R1, H), R2 is R1 - H, between(0, R2, F),
+    between(0, R1, H), R2 is R1 - H, between(0, R2, F), between(0, N, S),
     param(p_block, PB), param(p_fn, PN), param(p_seen_empty, PE), param(p_hidden, PH),
-    param(p_faint, PF), P is PB * PE ** E * PH ** H * PF ** F * PN ** (R2 - F).
-worth_seen(N, E, H, F) :- seen_probability(N, E, H, F, P), param(p_fp, PN), P > PN ** N.
-seen_candidate_probability(N, E, H, F, P) :- worth_seen(N, E, H, F), seen_probability(N, E, H, F, P).
+    param(p_faint, PF), P is PB * PE ** (E + S) * PH ** H * PF ** F * PN ** (R2 - F).
+worth_seen(N, E, H, F, S) :- seen_probability(N, E, H, F, S, P), param(p_fp, PN), P > PN ** N.
+seen_candidate_probability(N, E, H, F, S, P) :-
+    worth_seen(N, E, H, F, S), seen_probability(N, E, H, F, S, P).
 
 % These do not depend on a query's data: evaluated once, when the knowledge
 % base loads, and kept as facts.
@@ -93,9 +98,9 @@ static(worth, 1).
 static(block_probability, 2).
 static(noise_probability, 2).
 static(candidate_probability, 2).
-static(seen_probability, 5).
-static(worth_seen, 4).
-static(seen_candidate_probability, 5).
+static(seen_probability, 6).
+static(worth_seen, 5).
+static(seen_candidate_probability, 6).
 
 % --- probabilistic facts ---------------------------------------------------------
 % block(X, Z, L, C): the window with lowest bin (X, Z) of layer L is a 2x2 block
@@ -105,10 +110,10 @@ static(seen_candidate_probability, 5).
 % (The rules below ask for block/4 and noise/4 with all arguments bound, C the
 % query's colour.)
 % Without evidence from free space every missing bin is a false negative
-% (the thesis); with it, each is weighed by what the rays saw (missing/6).
-P :: block(X, Z, L, C) :- window(X, Z, L, N, 0), \+ missing(X, Z, L, _, _, _), candidate_probability(N, P).
+% (the thesis); with it, each is weighed by what the rays saw (rays/7).
+P :: block(X, Z, L, C) :- window(X, Z, L, N, 0), \+ rays(X, Z, L, _, _, _, _), candidate_probability(N, P).
 P :: block(X, Z, L, C) :-
-    window(X, Z, L, N, 0), missing(X, Z, L, E, H, F), seen_candidate_probability(N, E, H, F, P).
+    window(X, Z, L, N, 0), rays(X, Z, L, E, H, F, S), seen_candidate_probability(N, E, H, F, S, P).
 
 % noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
 % (A block fills whole columns of its layer, so a column's bins are either all

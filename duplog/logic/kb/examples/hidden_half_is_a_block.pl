@@ -18,7 +18,7 @@ group(0,r).
 column(0,0,0,2).
 column(1,0,0,2).
 window(0,0,0,4,0).
-missing(0,0,0,0,4,0).
+rays(0,0,0,0,4,0,0).
 covers(0,0,0,0,0).
 covers(0,0,1,0,0).
 
