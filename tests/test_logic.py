@@ -205,6 +205,27 @@ def test_bins_are_weighed_by_what_the_rays_saw(n, e, h, f, t):
     assert (blocks == [Block("d22", 0, 0, 0, "r")]) == (as_block > as_noise)
 
 
+def test_worth_seen_admits_the_windows_more_probable_as_a_block_than_as_noise():
+    """worth_seen/5, asked count by count, against the formula of the KB's head on every combination."""
+    kb = kb3()
+    p = params(kb)
+    worth = block_grouping.worth_seen_counts(kb)
+    admitted = 0
+    for n in range(1, 9):
+        for e in range(9 - n):
+            for h in range(9 - n - e):
+                for f in range(9 - n - e - h):
+                    for t in (0, 1, n):
+                        rest = 8 - n - e - h - f
+                        p_block = (p["p_block"] * p["p_seen_empty"] ** (e + t) * p["p_hidden"] ** h
+                                   * p["p_faint"] ** f * p["p_fn"] ** rest)
+                        want = p_block > p["p_fp"] ** n
+                        assert ((n, e, h, f, t) in worth) == want, (n, e, h, f, t)
+                        admitted += want
+    assert 100 < admitted
+    assert (9, 0, 0, 0, 0) not in worth and (4, 4, 4, 0, 0) not in worth    # no such window
+
+
 def test_faint_bins_of_another_colour_are_false_negatives():
     kb = kb3()
     p = params(kb)

@@ -141,16 +141,23 @@ def worth_counts(kb):
 
 
 def worth_seen_counts(kb):
-    """The (N, E, H, F, S) worth_seen/5 of the knowledge base admits (windows with free-space evidence).
+    """The (N, E, H, F, S) that worth_seen/5 of the knowledge base admits, as a container.
 
-    None when the knowledge base has no worth_seen/5 (every window is sent).
+    ``counts in worth_seen_counts(kb)`` asks the knowledge base once per
+    combination of counts (kept in the process and the store); None when it
+    has no worth_seen/5 (every window is sent).
     """
-    cached = getattr(kb, "_worth_seen", False)
-    if cached is False:
-        cached = (frozenset(tuple(args) for args in kb.facts("worth_seen", 5))
-                  if kb.defines("worth_seen", 5) else None)
-        kb._worth_seen = cached
-    return cached
+    return _Admitted(kb, "worth_seen") if kb.defines("worth_seen", 5) else None
+
+
+class _Admitted:
+    """The argument tuples a deterministic predicate of a KB holds for, asked one by one."""
+
+    def __init__(self, kb, functor):
+        self.kb, self.functor = kb, functor
+
+    def __contains__(self, args):
+        return self.kb.holds(self.functor, args)
 
 
 def grid_bound(kb):

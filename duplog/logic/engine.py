@@ -343,6 +343,14 @@ class KnowledgeBase:
         rows = self._kept(f"facts:{functor}/{arity}", lambda: self._query_rows(functor, arity) or [])
         return [tuple(r) for r in rows]
 
+    def holds(self, functor, args):
+        """Whether a deterministic predicate of the KB holds for the ground ``args`` (kept like facts())."""
+        args = tuple(args)
+
+        def ask():
+            return bool(self._engine.query(self._db, _term(functor, args)))
+        return bool(self._kept(f"holds:{functor}{args!r}", ask))
+
     # --- queries -------------------------------------------------------------------
 
     def ground(self, goal, data):

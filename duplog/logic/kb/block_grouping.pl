@@ -82,15 +82,15 @@ candidate_probability(N, P) :- worth(N), block_probability(N, P).
 % probable than its N bins as noise.  A block whose back half is hidden
 % (N = 4, H = 4) then costs 0.95 * 0.9^4 = 0.62, the same bins taken with
 % four bins seen empty 1e-12: step III no longer shifts a block onto empty
-% space, nor onto bins that rays of other views saw through.
+% space, nor onto bins that rays of other views saw through.  These are asked
+% with every count bound (a window's), so they are computed, not tabled:
+% probfilter asks worth_seen/5 once for each combination of counts it meets
+% (and keeps the answer, as it keeps worth/1's).
 seen_probability(N, E, H, F, S, P) :-
-    bins_per_block(M), between(1, M, N), R is M - N, between(0, R, E), R1 is R - E,
-    between(0, R1, H), R2 is R1 - H, between(0, R2, F), between(0, N, S),
+    bins_per_block(M), O is M - N - E - H - F, O >= 0, S =< N,
     param(p_block, PB), param(p_fn, PN), param(p_seen_empty, PE), param(p_hidden, PH),
-    param(p_faint, PF), P is PB * PE ** (E + S) * PH ** H * PF ** F * PN ** (R2 - F).
+    param(p_faint, PF), P is PB * PE ** (E + S) * PH ** H * PF ** F * PN ** O.
 worth_seen(N, E, H, F, S) :- seen_probability(N, E, H, F, S, P), param(p_fp, PN), P > PN ** N.
-seen_candidate_probability(N, E, H, F, S, P) :-
-    worth_seen(N, E, H, F, S), seen_probability(N, E, H, F, S, P).
 
 % These do not depend on a query's data: evaluated once, when the knowledge
 % base loads, and kept as facts.
@@ -98,9 +98,6 @@ static(worth, 1).
 static(block_probability, 2).
 static(noise_probability, 2).
 static(candidate_probability, 2).
-static(seen_probability, 6).
-static(worth_seen, 5).
-static(seen_candidate_probability, 6).
 
 % --- probabilistic facts ---------------------------------------------------------
 % block(X, Z, L, C): the window with lowest bin (X, Z) of layer L is a 2x2 block
@@ -113,7 +110,8 @@ static(seen_candidate_probability, 6).
 % (the thesis); with it, each is weighed by what the rays saw (rays/7).
 P :: block(X, Z, L, C) :- window(X, Z, L, N, 0), \+ rays(X, Z, L, _, _, _, _), candidate_probability(N, P).
 P :: block(X, Z, L, C) :-
-    window(X, Z, L, N, 0), rays(X, Z, L, E, H, F, S), seen_candidate_probability(N, E, H, F, S, P).
+    window(X, Z, L, N, 0), rays(X, Z, L, E, H, F, S), worth_seen(N, E, H, F, S),
+    seen_probability(N, E, H, F, S, P).
 
 % noise(X, Z, L, C): the N bins of column (X, Z) are noise, each a false positive.
 % (A block fills whole columns of its layer, so a column's bins are either all
