@@ -89,6 +89,7 @@ def run_one(task, emit=None):
     step, iv_alone = None, None
     if not s.exact:
         step, iv_alone = first_failing_step(truth, vis, result)
+    tied = undecidable(vis)
     row = {
         "k": k, "seed": seed, "level": level,
         "truth": [b.fact() for b in truth],
@@ -98,7 +99,7 @@ def run_one(task, emit=None):
         "failures": [[f.cls, f.reason] for f in s.failures],
         "bin_precision": bp, "bin_recall": br, "wrong_bins": wrong_bins,
         "d22_precision": sp, "d22_recall": sr,
-        "failing_step": step, "iv_alone": iv_alone,
+        "failing_step": step, "iv_alone": iv_alone, "undecidable": tied,
         "first_exact": plain.exact, "first_tp": plain.tp, "first_fp": plain.fp, "first_fn": plain.fn,
         "no_free_space": {"exact": blind.exact, "tp": blind.tp, "fp": blind.fp, "fn": blind.fn,
                           "failures": [[f.cls, f.reason] for f in blind.failures]},
@@ -163,6 +164,21 @@ def first_failing_step(truth, vis, result):
     want = sorted(vis.visible_blocks())
     iv_alone = sorted(logic.group_assembly(sorted(split_d22(want)))) == want
     return step, iv_alone
+
+
+def undecidable(vis):
+    """Whether the visible truth is an assembly ambiguity (thesis 8.1.4) that no scan can decide.
+
+    Step IV, given the visible truth's own 2x2 halves, finds two or more
+    assemblies of equal probability (a 2x4 beside a 2x2 of its colour, turned
+    either way over three halves): their surfaces are the same, so the pick
+    among them is a coin's.
+    """
+    from duplog.evaluation.score import split_d22
+    from duplog.logic import assembly_grouping, knowledge_base
+    halves = sorted(split_d22(vis.visible_blocks()))
+    _, expl = assembly_grouping.run(knowledge_base(assembly_grouping.KB_NAME), halves, k=2)
+    return len(expl) > 1 and expl[1].probability >= expl[0].probability * (1 - 1e-9)
 
 
 def _occ(blocks):
@@ -297,6 +313,18 @@ def report(rows, args, wall):
         lines.append(f"- noise level {lv}: first optimum: exact "
                      f"{sum(r['first_exact'] for r in rs) / len(rs):.1%}, block F1 {_f1(first):.3f}; "
                      f"joint: exact {_rate(rs):.1%}, block F1 {_f1(rs):.3f}")
+    lines += ["", "Undecidable: scans whose visible truth is an assembly ambiguity (8.1.4) that step IV, "
+              "given the truth's own 2x2 halves, ties with another assembly of the same surface "
+              "(the simulator renders a 2x4 and two 2x2 side by side alike, so no scan can tell them "
+              "apart; step IV takes the first):", ""]
+    for lv in sorted({r["level"] for r in rows}, key=_level_key):
+        rs = [r for r in rows if r["level"] == lv and "undecidable" in r]
+        if rs:
+            tied = [r for r in rs if r["undecidable"]]
+            rest = [r for r in rs if not r["undecidable"]]
+            lines.append(f"- noise level {lv}: {len(tied)} of {len(rs)} undecidable, "
+                         f"{sum(not r['exact'] for r in tied)} of them lost; on the others: exact "
+                         f"{_rate(rest):.1%}, block F1 {_f1(rest):.3f}")
     lines += ["", "Without the evidence from free space (steps III and IV jointly, every missing "
               "bin of a block a false negative P_fn, as before it), on the same bins in the same run:", ""]
     for lv in sorted({r["level"] for r in rows}, key=_level_key):

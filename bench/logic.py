@@ -12,7 +12,9 @@ surface (bins with a face open sideways or up), as a scan sees them.
   other random assemblies left (a copy each run, never this scene's own
   entries).  Hot: the same scan again.  A scan after a change: one block
   taken off, the first scan's ground programs and answers kept in the process
-  (as a long-running scanner has them); also with 2 worker processes.
+  (as a long-running scanner has them); also with 2 worker processes.  First
+  sight and the scan after a change also with evidence from free space as a
+  scan gives it (step III's rays facts; scene_evidence), in the same run.
 * cold: the whole pipe through the tools, form | probfilter III | form |
   probfilter IV, four processes, the store empty and warm.
 * scaling: 1 to 9 blocks of set D; 25, 50, 100 blocks with SR1 lifted and the
@@ -60,11 +62,25 @@ def median_ms(f, runs):
     return statistics.median(ts)
 
 
-def steps(kb3, kb4, bins, memo=False):
+def scene_evidence(blocks, rows_above=2):
+    """Evidence from free space as a scan of ``blocks`` gives it: every bin of grid G up to
+    ``rows_above`` rows over the top that no block fills seen empty, the filled bins that
+    show no face (not in visible_bins) unknown."""
+    from duplog.grid import N
+    from duplog.representation import Evidence
+    occ = occupied_bins(blocks)
+    top = max((y for _, _, y in occ), default=-1) + rows_above
+    seen = {(b.x, b.z, b.y) for b in visible_bins(blocks)}
+    empty = frozenset((x, z, y) for x in range(-N, N) for z in range(-N, N) for y in range(top + 1)
+                      if (x, z, y) not in occ)
+    return Evidence(empty, frozenset(c for c in occ if c not in seen))
+
+
+def steps(kb3, kb4, bins, memo=False, evidence=None):
     if not memo:
         kb3.clear_memo()
         kb4.clear_memo()
-    blocks, _ = block_grouping.run(kb3, bins)
+    blocks, _ = block_grouping.run(kb3, bins, evidence=evidence)
     assembly, _ = assembly_grouping.run(kb4, blocks)
     return blocks, assembly
 
@@ -271,6 +287,11 @@ def main(argv=None):
     hot = median_ms(lambda: steps(kb3, kb4, bins, memo=True), runs)
     print(f"warm, first sight (every query grounded and solved): step III {t3:.0f} ms, step IV {t4:.0f} ms,"
           f" both {warm:.0f} ms (goal < 150)")
+    ev = scene_evidence(nine)
+    t3e = median_ms(lambda: (kb3.clear_memo(), block_grouping.run(kb3, bins, evidence=ev)), runs)
+    warm_e = median_ms(lambda: steps(kb3, kb4, bins, evidence=ev), runs)
+    print(f"  with evidence from free space ({len(ev.empty)} bins seen empty, {len(ev.unknown)} unknown):"
+          f" step III {t3e:.0f} ms, both {warm_e:.0f} ms ({warm_e / warm:.2f}x)")
     t = time.perf_counter()
     others = os.path.join(work, "others")
     fill_store(others, a.others)
@@ -290,14 +311,16 @@ def main(argv=None):
     changed = [nine[:i] + nine[i + 1:] for i in range(len(nine)) if not violations(nine[:i] + nine[i + 1:])]
     for workers in ("1", "2"):
         os.environ["DUPLOG_WORKERS"] = workers
-        rescan = []
+        rescan, rescan_e = [], []
         for v in changed:
-            k3, k4 = fresh_kbs()
-            steps(k3, k4, bins, memo=True)
             vb = visible_bins(v)
-            rescan.append(median_ms(lambda: steps(k3, k4, vb, memo=True), 1))
+            for out, first_ev, ev_v in ((rescan, None, None), (rescan_e, ev, scene_evidence(v))):
+                k3, k4 = fresh_kbs()
+                steps(k3, k4, bins, memo=True, evidence=first_ev)
+                out.append(median_ms(lambda: steps(k3, k4, vb, memo=True, evidence=ev_v), 1))
         print(f"warm, a scan after one block is taken off ({len(changed)} ways; the first scan kept;"
-              f" {workers} worker{'s' if workers != '1' else ''}): {statistics.median(rescan):.0f} ms (goal < 50)")
+              f" {workers} worker{'s' if workers != '1' else ''}): {statistics.median(rescan):.0f} ms (goal < 50);"
+              f" with evidence from free space {statistics.median(rescan_e):.0f} ms")
     os.environ["DUPLOG_WORKERS"] = "1"
     first = {}
     for workers in ("1", "2"):
