@@ -52,7 +52,9 @@ class ScanResult:
     cloud: (xyz (N, 3) float32 octree coordinates, rgb (N, 3) uint8), p1;
     bins: list of Bin (step II); blocks: list of d22 Block (step III, s1);
     assembly: list of Block (step IV, s2); capture: the CaptureSettings used;
-    corrections: view -> integration.Correction; times: step -> seconds.
+    corrections: view -> integration.Correction; times: step -> seconds;
+    evidence: the representation.Evidence from free space step III weighed,
+    space: the vision.freespace.FreeSpace it came from (both None when not used).
     """
 
     percepts: dict
@@ -63,6 +65,8 @@ class ScanResult:
     capture: object = None
     corrections: dict = field(default_factory=dict)
     times: dict = field(default_factory=dict)
+    evidence: object = None
+    space: object = None
 
 
 # --- the steps ----------------------------------------------------------------
@@ -79,13 +83,17 @@ def frames_to_percepts(frames, threshold, registration="auto"):
     return out
 
 
-def run_steps(percepts, capture=None, octree=None, refine=True, joint=True, progress=None):
+def run_steps(percepts, capture=None, octree=None, refine=True, joint=True, progress=None,
+              free_space=True):
     """Steps I b to IV on percepts (view -> (xyz, rgb) camera mm); returns a ScanResult.
 
     duplog.steps.interpret, then duplog.steps.group.  ``joint``: break step
     III's ties by step IV (duplog.logic.group_jointly); without it, steps
-    III and IV run one after the other as in the thesis.  ``progress(text)``,
-    if given, is told before each step.
+    III and IV run one after the other as in the thesis.  ``free_space``:
+    step III weighs the bins by what the depth rays saw of them
+    (duplog.steps.free_space); without it every missing bin is a false
+    negative, as in the thesis.  ``progress(text)``, if given, is told
+    before each step.
     """
     from duplog.settings import CaptureSettings, OctreeSettings
     say = progress or (lambda text: None)
@@ -93,9 +101,13 @@ def run_steps(percepts, capture=None, octree=None, refine=True, joint=True, prog
     octree = octree or OctreeSettings()
     times = {}
     it = steps.interpret(percepts, capture, octree, refine=refine, times=times, progress=say)
+    space = evidence = None
+    if free_space:
+        space, evidence = steps.free_space(percepts, capture, octree, it, times=times, progress=say)
     say(f"steps III and IV: grouping {len(it.bins)} bins into blocks and the assembly (ProbLog)")
-    blocks, assembly = steps.group(it.bins, joint, times)
-    return ScanResult(percepts, it.cloud, it.bins, blocks, assembly, capture, it.corrections, times)
+    blocks, assembly = steps.group(it.bins, joint, times, evidence)
+    return ScanResult(percepts, it.cloud, it.bins, blocks, assembly, capture, it.corrections, times,
+                      evidence, space)
 
 
 # --- the simulated Kinect -----------------------------------------------------

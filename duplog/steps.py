@@ -119,21 +119,41 @@ def interpret(percepts, capture=None, octree=None, refine=True, front=None, stay
     return Interpretation(None, [], [], (), problem)
 
 
-def group(bins, joint=True, times=None):
+def free_space(percepts, capture, octree, it, times=None, progress=None):
+    """Evidence from free space for an Interpretation ``it`` of ``percepts``: (FreeSpace, Evidence).
+
+    The bins the depth rays of each view passed through, reached or not
+    (duplog.vision.freespace), weighed against it's cloud and bins; step III
+    takes the Evidence.  ``times`` gets its seconds; ``progress`` is told.
+    """
+    from duplog.vision import freespace
+    say = progress or (lambda text: None)
+    times = {} if times is None else times
+    t = time.perf_counter()
+    say("step II: free space, the bins the depth rays passed through")
+    space = freespace.free_space(percepts, capture, octree, it.corrections)
+    evidence = freespace.evidence(space, it.cloud, it.bins, octree)
+    times["II free space"] = lap(t)
+    return space, evidence
+
+
+def group(bins, joint=True, times=None, evidence=None):
     """Steps III and IV on bins (list of Bin): (d22 blocks, assembly blocks).
 
     ``joint``: step III's equally probable groupings judged by step IV
     (duplog.logic.group_jointly); else step III's first optimum, then step
-    IV, as the thesis.  ``times`` (a dict) gets their seconds.
+    IV, as the thesis.  ``evidence``: the representation.Evidence from free
+    space that step III weighs (None: the thesis's rule).  ``times`` (a
+    dict) gets their seconds.
     """
     from duplog import logic
     times = {} if times is None else times
     t = time.perf_counter()
     if joint:
-        blocks, assembly = logic.group_jointly(bins)
+        blocks, assembly = logic.group_jointly(bins, evidence)
         times["III+IV joint"] = lap(t)
     else:
-        blocks = logic.group_blocks(bins)
+        blocks = logic.group_blocks(bins, evidence=evidence)
         times["III blocks"] = lap(t)
         t = time.perf_counter()
         assembly = logic.group_assembly(blocks)
