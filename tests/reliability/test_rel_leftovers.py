@@ -82,23 +82,32 @@ def test_a_killed_replay_leaves_no_stage(mreg, bg, tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     env = {"TMPDIR": str(tmp)}
-    p = bg.start("fnect", "--capture", "f1", "--into", "f", "--source", f"replay:{rec}",
-                 register=mreg.name, env=env)
-    assert wait_for(lambda: os.listdir(tmp), 60, 0.002), f"no stage appeared: {bg.result(p)!r}"
-    os.kill(p.pid, signal.SIGKILL)
-    p.wait(timeout=10)
-    for pid in os.listdir("/proc"):    # its worker, found by the stage on its command line
-        if pid.isdigit():
-            try:
-                with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                    if str(tmp).encode() in fh.read():
-                        os.kill(int(pid), signal.SIGKILL)
-            except OSError:
-                pass
-    assert [d for d in os.listdir(tmp) if d.startswith("duplog-replay-")]
+
+    def stages():
+        return [d for d in os.listdir(tmp) if d.startswith("duplog-replay-")]
+
+    # A replay of two frames can end (and remove its stage) between seeing the
+    # stage and the kill: then try again, until a kill leaves a stage behind.
+    for _ in range(10):
+        p = bg.start("fnect", "--capture", "f1", "--into", "f", "--source", f"replay:{rec}",
+                     register=mreg.name, env=env)
+        assert wait_for(stages, 60, 0.002), f"no stage appeared: {bg.result(p)!r}"
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=10)
+        for pid in os.listdir("/proc"):    # its worker, found by the stage on its command line
+            if pid.isdigit():
+                try:
+                    with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                        if str(tmp).encode() in fh.read():
+                            os.kill(int(pid), signal.SIGKILL)
+                except OSError:
+                    pass
+        if stages():
+            break
+    assert stages(), "no kill of ten left a stage"
     r = mreg.run("fnect", "--capture", "f1", "--into", "f", "--source", f"replay:{rec}", env=env, timeout=120)
     assert r.rc == 0, r
-    left = [d for d in os.listdir(tmp) if d.startswith("duplog-replay-")]
+    left = stages()
     assert not left, f"the killed replay left {left} in TMPDIR"
 
 
