@@ -411,15 +411,16 @@ def write_percepts(reg, percepts):
 
 
 def steps_through_register(reg, capture="f1", octree="o1", cloud="p1", blocks="s1",
-                           assembly="s2", refine=True, views=VIEWS, joint=True,
+                           assembly="s2", refine=True, views=VIEWS, joint=True, free_space=True,
                            capture_settings=None, octree_settings=None, progress=None):
     """Steps I b to IV on the register's percepts, writing p1, o1's annex, s1 and s2.
 
     The settings are those of ``capture`` and ``octree`` in the register, or
     the records ``capture_settings`` / ``octree_settings`` when given (a
     replay's own: the register's settings are never written).  Returns the
-    ScanResult.  Everything is computed before anything is written, so a
-    step that fails leaves the register as it was.
+    ScanResult (``joint``, ``free_space``: as run_steps).  Everything is
+    computed before anything is written, so a step that fails leaves the
+    register as it was.
     """
     cap = capture_settings
     if cap is None:
@@ -430,7 +431,7 @@ def steps_through_register(reg, capture="f1", octree="o1", cloud="p1", blocks="s
         # Open every target first: a missing structure fails before any work.
         with reg.cloud(cloud) as p, reg.string(blocks) as s1, reg.string(assembly) as s2:
             result = run_steps(steps.read_views(reg, views), cap, octs, refine=refine, joint=joint,
-                               progress=progress)
+                               free_space=free_space, progress=progress)
             steps.write_interpretation([p, s1, s2], ho, result.cloud, result.bins, result.blocks,
                                        result.assembly)
     return result

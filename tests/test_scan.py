@@ -85,9 +85,14 @@ def test_replay_of_a_simulated_recording(register, run_tool, tmp_path):
     for line in ("scan: reading calibration/ (1 of 5)", "scan: reading front/ (2 of 5)",
                  "scan: reading right/ (5 of 5)", "own settings: capture settings tilt",
                  "(calibrated on calibration/) and its octree settings; f1 and o1 left as they were",
-                 "scan: step I b", "scan: step II", "scan: steps III and IV"):
+                 "scan: step I b", "scan: step II", "scan: step II: free space",
+                 "scan: steps III and IV"):
         assert line in said, (line, said)
     assert sorted(parse_blocks(out.stdout)) == sorted(SMALL)
+    # step III on the bins alone, as the thesis: no rays traced, the same blocks here
+    bare = run_tool("scan", "--replay", d, "--no-free-space", timeout=300)
+    assert bare.returncode == 0 and "free space" not in bare.stderr, bare.stderr
+    assert sorted(parse_blocks(bare.stdout)) == sorted(SMALL)
     assert sorted(parse_blocks(register.string("s2").read())) == sorted(SMALL)
     ldr = files[0].read_text()
     assert ldr.count("3011.dat") == 2 and ldr.count("3437.dat") == 1

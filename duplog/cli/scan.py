@@ -22,6 +22,9 @@
                                            as p1 holds it, y times dx/dy)
   --first-grouping                         take step III's first optimum (the thesis);
                                            by default step IV judges step III's ties
+  --no-free-space                          step III on the bins alone (the thesis): no
+                                           evidence from the depth rays (faster, less
+                                           accurate on partly hidden blocks)
 
   scan --live [--source SRC]               interpret continuously while the source
                                            streams: the views taken so far and the
@@ -96,6 +99,8 @@ def main(argv):
     p.add_argument("--no-refine", action="store_true", help="do not refine each view's turn and shift")
     p.add_argument("--first-grouping", action="store_true",
                    help="take step III's first optimum as the thesis did (no joint tie-break)")
+    p.add_argument("--no-free-space", action="store_true",
+                   help="step III on the bins alone, as the thesis: no evidence from free space")
     p.add_argument("--ldr", metavar="FILE", help="write the assembly as LDraw (.ldr)")
     p.add_argument("--json", metavar="FILE", help="write the assembly as JSON")
     p.add_argument("--ply", metavar="FILE", help="write the combined cloud p1 as PLY (model mm)")
@@ -149,7 +154,8 @@ def main(argv):
         with advice("scan a recorded scan with scan --replay DIR", ReplaySourceError):
             scan.capture_views(reg, a.capture, frames=a.frames, prompt=prompt, settings=capture)
     result = scan.steps_through_register(reg, a.capture, a.octree, refine=not a.no_refine,
-                                         joint=not a.first_grouping, capture_settings=capture,
+                                         joint=not a.first_grouping, free_space=not a.no_free_space,
+                                         capture_settings=capture,
                                          octree_settings=octree,
                                          progress=say)
     scan.write_outputs(result, ldr=a.ldr, json_path=a.json, ply=a.ply,
@@ -182,7 +188,7 @@ def live_main(p, a):
         return 0
     from duplog import live
     if a.take is not None:
-        if a.frames is not None or a.first_grouping or a.no_refine:
+        if a.frames is not None or a.first_grouping or a.no_refine or a.no_free_space:
             p.error("--take takes only a view (and --capture): the live scan's options are its own")
         st = live.request_take(reg, a.capture, a.take or None)
         view, _, points = st["took"].partition(":")
