@@ -196,3 +196,25 @@ class Evidence:
         if (x, z, y) in self.unknown:
             return "unknown"
         return self.faint.get((x, z, y))
+
+    def data(self):
+        """Plain data (lists of ints and strings, for JSON): {"empty", "unknown": [[x, z, y]],
+        "faint": [[x, z, y, colour]]}, sorted; :meth:`from_data` reads it back."""
+        return {"empty": sorted(map(list, self.empty)), "unknown": sorted(map(list, self.unknown)),
+                "faint": sorted([x, z, y, c] for (x, z, y), c in self.faint.items())}
+
+    @classmethod
+    def from_data(cls, data):
+        """The Evidence of :meth:`data`'s plain data; RepresentationError naming what is malformed."""
+        def cells(key, width):
+            rows = data.get(key, []) if isinstance(data, dict) else None
+            if not isinstance(rows, list) or not all(
+                    isinstance(r, list) and len(r) == width
+                    and all(type(v) is int for v in r[:3]) and all(isinstance(v, str) for v in r[3:])
+                    for r in rows):
+                raise RepresentationError(f"evidence {key!r}: expected a list of [x, z, y"
+                                          + (", colour]" if width == 4 else "]") + f", got {rows!r:.80}")
+            return rows
+        return cls(frozenset(tuple(r) for r in cells("empty", 3)),
+                   frozenset(tuple(r) for r in cells("unknown", 3)),
+                   {tuple(r[:3]): r[3] for r in cells("faint", 4)})

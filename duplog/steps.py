@@ -119,20 +119,23 @@ def interpret(percepts, capture=None, octree=None, refine=True, front=None, stay
     return Interpretation(None, [], [], (), problem)
 
 
-def free_space(percepts, capture, octree, it, times=None, progress=None):
+def free_space(percepts, capture, octree, it, times=None, progress=None, cache=None, bins=None):
     """Evidence from free space for an Interpretation ``it`` of ``percepts``: (FreeSpace, Evidence).
 
     The bins the depth rays of each view passed through, reached or not
-    (duplog.vision.freespace), weighed against it's cloud and bins; step III
-    takes the Evidence.  ``times`` gets its seconds; ``progress`` is told.
+    (duplog.vision.freespace), weighed against its cloud and ``bins`` (the
+    bins step III groups; default ``it.bins``; the live scan's held bins);
+    step III takes the Evidence.  ``cache``: a dict kept between calls, for
+    each view's rays (freespace.free_space: the live scan's taken views are
+    traced once).  ``times`` gets its seconds; ``progress`` is told.
     """
     from duplog.vision import freespace
     say = progress or (lambda text: None)
     times = {} if times is None else times
     t = time.perf_counter()
     say("step II: free space, the bins the depth rays passed through")
-    space = freespace.free_space(percepts, capture, octree, it.corrections)
-    evidence = freespace.evidence(space, it.cloud, it.bins, octree)
+    space = freespace.free_space(percepts, capture, octree, it.corrections, cache=cache)
+    evidence = freespace.evidence(space, it.cloud, it.bins if bins is None else bins, octree)
     times["II free space"] = lap(t)
     return space, evidence
 

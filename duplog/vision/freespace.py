@@ -122,45 +122,85 @@ def evidence(space, cloud, bins, octree=None):
     return Evidence(empty, unknown, faint)
 
 
-def free_space(percepts, capture, octree=None, corrections=None, rows=None):
+def free_space(percepts, capture, octree=None, corrections=None, rows=None, cache=None):
     """Rays and points per bin of the views' percepts: a FreeSpace.
 
     ``capture``: the CaptureSettings the views were combined with;
     ``corrections``: view -> refinement Correction (integration.combine's);
     ``rows``: how many bin rows to look at (default: up to ROWS_ABOVE above
-    the highest row that holds points inside G).
+    the highest row that holds points inside G).  ``cache``: a dict the
+    caller keeps between calls (the live scan, whose taken views stay while
+    the view in front changes): a view's rays and points per bin are kept
+    there by view and used again while the same percept (the same xyz
+    array) comes with the same capture settings, grid and Correction.
     """
     octree = octree or OctreeSettings()
     corrections = corrections or {}
     size = np.array([octree.dx, octree.dy * Y_SCALE, octree.dz])
     n = octree.n
-    views = {}
+    parts = {}
     for v in VIEWS:
         if v not in percepts or percepts[v][0] is None or len(percepts[v][0]) == 0:
             continue
         xyz, rgb = percepts[v]
         fx = corrections.get(v, Correction())
-        q, _ = level(xyz, rgb, capture, drop_below=False)
-        ends = finish(q, capture, v, fx.turn, (fx.sx, fx.sz)).astype(np.float64)
-        o, _ = level(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8), capture, drop_below=False)
-        origin = finish(o, capture, v, fx.turn, (fx.sx, fx.sz)).astype(np.float64)[0]
-        views[v] = (origin, ends)
-    hits_all = [_bin_index(ends, size) for _, ends in views.values()]
+        key = (capture, n, tuple(size), fx)
+        kept = cache.get(v) if cache is not None else None
+        if kept is None or kept.xyz is not xyz or kept.key != key:
+            kept = _ViewRays(xyz, key, *_rays(xyz, rgb, capture, v, fx), size, n)
+            if cache is not None:
+                cache[v] = kept
+        parts[v] = kept
     if rows is None:
-        top = -1
-        for b in hits_all:
-            inside = b[:, 2][(np.abs(b[:, 0] + 0.5) < n) & (np.abs(b[:, 1] + 0.5) < n) & (b[:, 2] >= 0)]
-            top = max(top, int(inside.max()) if len(inside) else -1)
+        top = max((p.top for p in parts.values()), default=-1)
         rows = max(top + 1 + ROWS_ABOVE, 1)
     shape = (2 * n, 2 * n, rows)
-    passes = np.zeros((max(len(views), 1),) + shape, np.int64)
+    passes = np.zeros((max(len(parts), 1),) + shape, np.int64)
     hits = np.zeros(shape, np.int64)
-    lo = np.array([-n * size[0], 0.0, -n * size[2]])
-    hi = np.array([n * size[0], rows * size[1], n * size[2]])
-    for i, ((origin, ends), b) in enumerate(zip(views.values(), hits_all)):
-        hits += _count(b, n, shape)
-        passes[i] = _count(_passed(origin, ends, size, lo, hi), n, shape)
+    for i, p in enumerate(parts.values()):
+        view_passes, view_hits = p.counts(rows)
+        passes[i] = view_passes
+        hits += view_hits
     return FreeSpace(n, passes, hits)
+
+
+def _rays(xyz, rgb, capture, view, fx):
+    """(camera centre (3,), ray ends (m, 3)) of a view's percept in octree coordinates, float64."""
+    q, _ = level(xyz, rgb, capture, drop_below=False)
+    ends = finish(q, capture, view, fx.turn, (fx.sx, fx.sz)).astype(np.float64)
+    o, _ = level(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8), capture, drop_below=False)
+    origin = finish(o, capture, view, fx.turn, (fx.sx, fx.sz)).astype(np.float64)[0]
+    return origin, ends
+
+
+class _ViewRays:
+    """One view's rays, and its passes and hits per bin for the most rows asked so far.
+
+    The bins of a row do not depend on how many rows are looked at (a ray's
+    pieces are cut at the bin planes, the box's top among them), so the
+    counts for fewer rows are the first rows of those for more.
+    """
+
+    def __init__(self, xyz, key, origin, ends, size, n):
+        self.xyz, self.key = xyz, key
+        self.origin, self.ends, self.size, self.n = origin, ends, size, n
+        self.cells = _bin_index(ends, size)
+        c = self.cells
+        inside = c[:, 2][(np.abs(c[:, 0] + 0.5) < n) & (np.abs(c[:, 1] + 0.5) < n) & (c[:, 2] >= 0)]
+        self.top = int(inside.max()) if len(inside) else -1
+        self._rows, self._passes, self._hits = 0, None, None
+
+    def counts(self, rows):
+        """(passes, hits): (2n, 2n, rows) int64 arrays of this view."""
+        if rows > self._rows:
+            n, size = self.n, self.size
+            shape = (2 * n, 2 * n, rows)
+            lo = np.array([-n * size[0], 0.0, -n * size[2]])
+            hi = np.array([n * size[0], rows * size[1], n * size[2]])
+            self._passes = _count(_passed(self.origin, self.ends, size, lo, hi), n, shape)
+            self._hits = _count(self.cells, n, shape)
+            self._rows = rows
+        return self._passes[:, :, :rows], self._hits[:, :, :rows]
 
 
 def _count(cells, n, shape):
