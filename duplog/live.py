@@ -17,7 +17,10 @@
   (duplog.steps.group: logic.group_jointly, whose per-group memo grounds only
   the groups of bins that changed, and step IV's when the blocks are the
   same) run only when the held bins change, in a worker process
-  (:class:`_Grouper`) while the interpretations go on; an interpretation
+  (:class:`_Grouper`) while the interpretations go on, with the evidence
+  from free space (duplog.steps.free_space: the rays of the views that
+  interpretation used, a taken view's traced once) weighed against the
+  held bins, made when they go to be grouped and not between; an interpretation
   whose held bins are those already grouped has their steps III and IV.
   A grouping done is an *update*: p1, o1's annex, s1 and s2 are written
   (steps.write_interpretation, s2 last) and ``on_update`` gets an
@@ -145,6 +148,11 @@ class BinHold:
         self.held = frozenset()
         self._runs = {}
         self._waited = 0
+
+    @property
+    def settled(self):
+        """True when no bin is on its way to join or leave ``held``."""
+        return not self._runs
 
     def update(self, seen, kept=None):
         seen = set(seen)
@@ -310,7 +318,7 @@ class LiveScan:
     source: a source string instead of the capture settings'; window: frames
     averaged; hold: interpretations a change must hold; rate: interpretations
     a second at most; count: stop after that many frames of the source;
-    refine, joint: as for duplog.scan.run_steps.  Callbacks (called in the
+    refine, joint, free_space: as for duplog.scan.run_steps.  Callbacks (called in the
     thread that runs :meth:`run`): on_start(source) once the source is open
     and the capture settings are claimed, on_update(Update), on_take(view,
     points, front), on_problem(text).
@@ -318,7 +326,7 @@ class LiveScan:
 
     def __init__(self, reg, capture="f1", octree="o1", cloud="p1", blocks="s1", assembly="s2",
                  source=None, window=WINDOW, hold=HOLD, rate=RATE, count=None, refine=True,
-                 joint=True, on_start=None, on_update=None, on_take=None, on_problem=None):
+                 joint=True, free_space=True, on_start=None, on_update=None, on_take=None, on_problem=None):
         if not 1 <= int(window) <= 300:
             raise UsageError(f"--frames {window}: average 1 to 300 frames")
         if not 0.1 <= float(rate) <= 1000:
@@ -334,6 +342,7 @@ class LiveScan:
         self.count = count
         self.refine = refine
         self.joint = joint
+        self.free_space = free_space
         self.on_update = on_update or (lambda u: None)
         self.on_start = on_start or (lambda source: None)
         self.on_take = on_take or (lambda view, points, front: None)
@@ -341,6 +350,8 @@ class LiveScan:
         self.front = "f"
         self.taken = {}                 # view -> (xyz, rgb) camera mm
         self._views_cache = {}          # what each view gives alone (integration.combine's cache)
+        self._rays_cache = {}           # each view's rays (freespace.free_space's cache)
+        self._grouped_taken = ()        # the views taken when held bins last went to be grouped
         self.summary = Summary()
         self._asked = collections.deque()   # takes asked in this process (Enter)
         self._pending = None            # a view to take once its window is fresh
@@ -351,8 +362,9 @@ class LiveScan:
         self._last_take = "-"
         self._assembly = []
         self._asked_first = False       # the first held bins went to steps III and IV
-        self._latest = None             # (bins seen, cloud, views, front) of the latest interpretation
-        self._want = self._sent = None  # (bins, cloud, views, front): to group, being grouped
+        # (bins, cloud, views, front, (percepts, Interpretation, CaptureSettings, OctreeSettings)):
+        self._latest = None             # the latest interpretation's bins seen
+        self._want = self._sent = None  # held bins to group, being grouped
         self._abort = False             # a second signal: do not wait for the grouping
         self._finishing = False         # stopping, with a grouping under way
         self._status_at = 0.0
@@ -472,12 +484,18 @@ class LiveScan:
         self.summary.interpretations += 1
         from duplog.representation import in_order
         cloud, used = it.cloud, it.views
-        self._latest = (in_order(it.bins), cloud, used, self.front)
+        rays = (views, it, cap, octree)
+        self._latest = (in_order(it.bins), cloud, used, self.front, rays)
         changed = self.hold.update(it.bins, it.kept)
-        if not changed and (self._asked_first or self.summary.interpretations < self.hold.hold):
+        # A view taken brings rays of its own: the held bins go again with the evidence of the
+        # views now taken, once no bin is on its way (then the bins' change takes them along).
+        taken = tuple(v for v in VIEWS if v in self.taken)
+        retake = self._asked_first and taken != self._grouped_taken and self.hold.settled
+        if not (changed or retake) and (self._asked_first or self.summary.interpretations < self.hold.hold):
             return
         self._asked_first = True
-        self._want = (in_order(self.hold.held), cloud, used, self.front)
+        self._grouped_taken = taken
+        self._want = (in_order(self.hold.held), cloud, used, self.front, rays)
         self._submit()
 
     def _group_the_last(self):
@@ -492,8 +510,17 @@ class LiveScan:
     def _submit(self):
         """Give the newest held bins to the grouping worker, unless it is busy."""
         if self._want is not None and not self._grouper.busy:
-            self._grouper.send(self._want[0], self.joint)
+            self._grouper.send(self._want[0], self.joint, self._evidence(self._want))
             self._sent, self._want = self._want, None
+
+    def _evidence(self, want):
+        """The Evidence from free space for bins to be grouped: the rays of the views their
+        interpretation used (a taken view's traced once), weighed against those bins; or None."""
+        bins, _cloud, _used, _front, (percepts, it, cap, octree) = want
+        if not self.free_space or it.cloud is None:
+            return None
+        used = {v: percepts[v] for v in it.views}
+        return steps.free_space(used, cap, octree, it, cache=self._rays_cache, bins=bins)[1]
 
     def _collect(self, timeout=0.0):
         """A grouping that finished: write it (an update), then give the worker the newest bins."""
@@ -504,7 +531,7 @@ class LiveScan:
 
         from duplog.representation import in_order
         blocks, assembly, grouping, refused = got
-        bins, cloud, views, front = self._sent
+        bins, cloud, views, front, _rays = self._sent
         if refused is not None:
             # A scene the knowledge bases refuse (more blocks of a colour than set D makes: a
             # hand, extra bricks, phantom blocks) is a desk condition: said, and the last update stays.
@@ -659,9 +686,11 @@ class _Grouper:
 
     One worker for the whole run: the knowledge bases load once and their
     answer memo (duplog.logic.engine) lasts, so a grouping after a change
-    grounds only the groups of bins that changed.  Messages are JSON lines:
-    bins as [x, z, y, c] out; d22 and assembly facts back, or why the knowledge bases
-    refuse those bins.  Only a worker that dies ends the run.
+    grounds only the groups of bins that changed.  Messages are JSON lines
+    (plain data, nothing unpickled): bins as [x, z, y, c] and the Evidence
+    from free space (representation.Evidence.data, or null) out; d22 and
+    assembly facts back, or why the knowledge bases refuse those bins.  Only
+    a worker that dies ends the run.
     """
 
     def __init__(self):
@@ -674,9 +703,10 @@ class _Grouper:
                                              start_new_session=True)
         self.busy = False
 
-    def send(self, bins, joint):
+    def send(self, bins, joint, evidence=None):
         import json
-        line = json.dumps({"bins": [[b.x, b.z, b.y, b.c] for b in bins], "joint": bool(joint)})
+        line = json.dumps({"bins": [[b.x, b.z, b.y, b.c] for b in bins], "joint": bool(joint),
+                           "evidence": None if evidence is None else evidence.data()})
         try:
             self.proc.stdin.write(line.encode() + b"\n")
             self.proc.stdin.flush()
@@ -719,13 +749,13 @@ class _Grouper:
 
 
 def _grouping_worker():
-    """The worker's loop: a JSON line of bins in, steps III and IV, a JSON line out."""
+    """The worker's loop: a JSON line of bins and evidence in, steps III and IV, a JSON line out."""
     import json
     import sys
 
     from duplog.logic import knowledge_base
     from duplog.logic import assembly_grouping, block_grouping
-    from duplog.representation import Bin, format_facts
+    from duplog.representation import Bin, Evidence, format_facts
     from duplog.steps import group
     knowledge_base(block_grouping.KB_NAME)
     knowledge_base(assembly_grouping.KB_NAME)
@@ -733,7 +763,8 @@ def _grouping_worker():
         ask = json.loads(line)
         t = time.perf_counter()
         try:
-            blocks, assembly = group([Bin(*b) for b in ask["bins"]], ask["joint"])
+            evidence = None if ask.get("evidence") is None else Evidence.from_data(ask["evidence"])
+            blocks, assembly = group([Bin(*b) for b in ask["bins"]], ask["joint"], evidence=evidence)
             out = {"blocks": format_facts(blocks), "assembly": format_facts(assembly)}
         except DuplogError as exc:          # the scene's bins (the KBs loaded above)
             out = {"refused": str(exc)}

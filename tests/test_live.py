@@ -384,3 +384,44 @@ def test_live_grouping_worker_dying(register, run_tool, tmp_path):
     assert not register.settings("f1").read().running
     assert s2_of(register) == ["d22(-1,-1,0,b)."]
     assert_consistent(register)
+
+
+# A scene of bench/accuracy.py (default preset, seed 67, 7 blocks) that step III reads right only
+# with the evidence from free space (as tools/scan captures it from sim:FILE with that seed):
+# without it the red 2x4 on the yellow one, half hidden under the green 2x4, is read as a 2x2.
+EVIDENCE_SCENE = ("d22(1,3,0,g).\nd24(1,-4,0,y).\nd24(1,-3,1,r).\nd22(1,3,1,y).\nd24(2,-4,2,g).\n"
+                  "d42(-2,-5,1,b).\nd24(-1,-5,2,r).\n")
+EVIDENCE_SEED = 67
+
+
+def test_live_and_batch_scans_weigh_the_same_evidence(register, run_tool, tmp_path):
+    from duplog import logic
+    asm = setup(register, run_tool, tmp_path, EVIDENCE_SCENE)
+    cap = SimOptions.preset("default", seed=EVIDENCE_SEED).true_capture_settings().with_changes(
+        source=f"sim:{asm};preset=default;seed={EVIDENCE_SEED}")
+    with register.settings("f1") as h:
+        h.write(cap)
+    truth = sorted(EVIDENCE_SCENE.split())
+    # the batch scan of the four views
+    out = run_tool("scan", timeout=WAIT)
+    assert out.returncode == 0, out.stderr
+    batch = s2_of(register)
+    bins = parse_bins(register.settings("o1").read_annex())
+    assert batch == truth
+    assert sorted(b.fact() for b in logic.group_jointly(bins)[1]) != truth     # the evidence matters
+    register.string("s2").write("")
+    # the live scan with the four views taken and the front live again
+    with live_process() as proc:
+        for n, view in enumerate("flbr", 1):
+            wait_for(lambda: status(register) is not None and status(register)["view"] == view,
+                     what=f"view {view} in front", proc=proc)
+            out = run_tool("scan", "--take", timeout=60)
+            assert out.returncode == 0, out.stderr
+        assert status(register)["taken"] == "f,l,b,r" and status(register)["view"] == "f"
+        wait_for(lambda: s2_of(register) == batch, what="s2 as the batch scan's", proc=proc)
+        live_bins = parse_bins(register.settings("o1").read_annex())
+        assert sorted(b.fact() for b in logic.group_jointly(live_bins)[1]) != truth
+        assert run_tool("scan", "--stop", timeout=60).returncode == 0
+        code, stdout, stderr = finish(proc)
+    assert code == 0, stderr
+    assert s2_of(register) == batch
