@@ -33,7 +33,10 @@ shared.
 interpretation (duplog.steps.interpret) of the nine-block assembly with
 l, b, r taken and the front live (a new frame each time), with the cache that levels and
 refines a taken view once (as the live scan does) and without it, the two
-interleaved in one run: median ms of each and their ratio.
+interleaved in one run: median ms of each and their ratio; then the same
+with the evidence from free space (duplog.steps.free_space, weighed against
+the interpretation's bins) added, without and with the cache that traces a
+taken view's rays once, and the free space's own ms.
 """
 
 import argparse
@@ -228,11 +231,16 @@ def flicker(blocks, preset, frames=300, stride=3):
 
 
 def interpret_costs(blocks, preset, fronts=9, rounds=3):
-    """(median ms without the cache, with it) of steps.interpret on four views, a new front each."""
+    """Median ms of an interpretation on four views, a new front each: {kind: ms}.
+
+    Kinds: "I b + II" without and with the cache of taken views
+    (steps.interpret), "+ free space" without and with the caches of both
+    (steps.free_space too), and "free space" alone of those two.
+    """
     from duplog.capture.acquisition import percept
     from duplog.settings import OctreeSettings
     from duplog.sim import SimOptions, Simulator
-    from duplog.steps import interpret
+    from duplog.steps import free_space, interpret
     from duplog.live import STAY_SHARE
     opts = SimOptions.preset(preset)
     cap = opts.true_capture_settings()
@@ -240,16 +248,30 @@ def interpret_costs(blocks, preset, fronts=9, rounds=3):
     sim = Simulator(blocks, opts)
     taken = {v: percept([sim.render(v, 0)], cap.threshold) for v in "flbr"}
     new = [percept([sim.render("f", i + 1)], cap.threshold) for i in range(fronts)]
-    times = {"without": [], "with": []}
+    times = {}
+
+    def one(views, cache, rays, record):
+        t = time.perf_counter()
+        it = interpret(views, cap, octree, front="f", stay=STAY_SHARE, cache=cache)
+        t1 = time.perf_counter()
+        if rays is not False:
+            free_space(views, cap, octree, it, cache=rays)
+        t2 = time.perf_counter()
+        if record:
+            times.setdefault(record, []).append((t2 - t) * 1000)
+            if rays is not False:
+                times.setdefault(record.replace("+ free space", "free space"), []).append((t2 - t1) * 1000)
+
+    kinds = {"I b + II, without the cache": (None, False), "I b + II, with it": ({}, False),
+             "+ free space, without the caches": (None, None), "+ free space, with them": ({}, {})}
     for _ in range(rounds):
-        for kind in ("without", "with"):
-            cache = {} if kind == "with" else None
-            interpret({**taken, "f": new[0]}, cap, octree, front="f", stay=STAY_SHARE, cache=cache)
+        for kind, (cache, rays) in kinds.items():
+            cache = None if cache is None else {}
+            rays = rays if rays is None or rays is False else {}
+            one({**taken, "f": new[0]}, cache, rays, None)
             for f in new[1:]:
-                t = time.perf_counter()
-                interpret({**taken, "f": f}, cap, octree, front="f", stay=STAY_SHARE, cache=cache)
-                times[kind].append((time.perf_counter() - t) * 1000)
-    return statistics.median(times["without"]), statistics.median(times["with"])
+                one({**taken, "f": f}, cache, rays, kind)
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def main():
@@ -264,10 +286,15 @@ def main():
                          "cache of taken views and without (offline)")
     a = ap.parse_args()
     if a.interpret:
-        without, with_ = interpret_costs(generate(9, seed=NINE_SEED), a.preset)
-        print(f"steps I b and II, four views (l, b, r taken, the front live: a new frame each), {a.preset} preset, "
-              f"load {os.getloadavg()[0]:.1f}: {without:.1f} ms without the cache of taken views, "
-              f"{with_:.1f} ms with it ({without / with_:.1f}x)")
+        ms = interpret_costs(generate(9, seed=NINE_SEED), a.preset)
+        print(f"one interpretation, four views (l, b, r taken, the front live: a new frame each), "
+              f"{a.preset} preset, load {os.getloadavg()[0]:.1f}, medians:")
+        for kind, m in ms.items():
+            print(f"  {kind}: {m:.1f} ms")
+        a_, b_ = ms["I b + II, without the cache"], ms["I b + II, with it"]
+        c_, d_ = ms["+ free space, without the caches"], ms["+ free space, with them"]
+        print(f"  steps I b and II: {a_ / b_:.1f}x with the cache; with free space: {c_ / d_:.1f}x "
+              f"with the caches, {d_ / b_:.2f}x the cost of I b + II alone with the cache")
         return
 
     from duplog.register import Register
