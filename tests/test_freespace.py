@@ -16,6 +16,7 @@ from duplog.kinect.camera import DEPTH, pixel_rays
 from duplog.representation import Bin, Evidence, occupied_bins
 from duplog.settings import CaptureSettings
 from duplog.vision.freespace import MIN_PASSES, MIN_VIEWS, evidence, free_space
+from duplog.vision.refinement import Correction
 
 # A box on the grid surface filling bins x -1..0, z -1..0, rows 0..1 (model mm), 0.5 mm
 # inside their outer faces: turned by a capture angle it is the same box, so one cast
@@ -168,3 +169,45 @@ def test_evidence_states():
     ev = Evidence(frozenset({(0, 0, 0)}), frozenset({(1, 0, 0)}), {(2, 0, 0): "r", (3, 0, 0): ""})
     assert [ev.state(x, 0, 0) for x in range(5)] == ["empty", "unknown", "r", "", None]
     assert Bin(0, 0, 0, "r")      # the records live side by side in duplog.representation
+
+
+def test_the_cache_traces_a_kept_view_once_and_gives_the_same_counts():
+    from duplog.capture.acquisition import percept
+    from duplog.settings import OctreeSettings
+    from duplog.sim import SimOptions, Simulator
+    from duplog.steps import interpret
+    opts = SimOptions.preset("default", seed=3)
+    cap, octree = opts.true_capture_settings(), OctreeSettings()
+    sim = Simulator(generate(5, seed=3), opts)
+    views = {v: percept([sim.render(v, 0)], cap.threshold) for v in VIEWS}
+    it = interpret(views, cap, octree)
+    cache = {}
+    taller = free_space(views, cap, octree, it.corrections, rows=12, cache=cache)
+    kept = dict(cache)
+    plain = free_space(views, cap, octree, it.corrections)
+    cached = free_space(views, cap, octree, it.corrections, cache=cache)
+    assert plain.passes.shape[3] < 12                     # fewer rows: the first of the 12 traced
+    assert np.array_equal(cached.passes, plain.passes) and np.array_equal(cached.hits, plain.hits)
+    assert np.array_equal(taller.passes[..., :plain.passes.shape[3]], plain.passes)
+    assert all(cache[v] is kept[v] for v in VIEWS)
+    # a new front percept (a new array) is traced anew, the other views are not
+    views["f"] = percept([sim.render("f", 1)], cap.threshold)
+    again = free_space(views, cap, octree, it.corrections, cache=cache)
+    assert cache["f"] is not kept["f"] and all(cache[v] is kept[v] for v in "lbr")
+    assert np.array_equal(again.passes, free_space(views, cap, octree, it.corrections).passes)
+    # and a view whose Correction changed (settled by a whole bin) too
+    moved = dict(it.corrections, l=Correction(it.corrections["l"].turn, it.corrections["l"].sx + DX, 0.0))
+    free_space(views, cap, octree, moved, cache=cache)
+    assert cache["l"] is not kept["l"]
+
+
+def test_evidence_as_plain_data():
+    import json
+
+    from duplog.errors import RepresentationError
+    ev = Evidence(frozenset({(0, 0, 0), (-3, 2, 5)}), frozenset({(1, 0, 0)}), {(2, 0, 0): "r", (3, 0, 0): ""})
+    assert Evidence.from_data(json.loads(json.dumps(ev.data()))) == ev
+    assert Evidence.from_data({}) == Evidence()
+    for bad in ({"empty": [[0, 0]]}, {"faint": [[0, 0, 0, 1]]}, {"unknown": "x"}, [1, 2]):
+        with pytest.raises(RepresentationError, match="evidence"):
+            Evidence.from_data(bad)
