@@ -286,13 +286,13 @@ def main():
                          "cache of taken views and without (offline)")
     a = ap.parse_args()
     if a.interpret:
-        ms = interpret_costs(generate(9, seed=NINE_SEED), a.preset)
+        costs = interpret_costs(generate(9, seed=NINE_SEED), a.preset)
         print(f"one interpretation, four views (l, b, r taken, the front live: a new frame each), "
               f"{a.preset} preset, load {os.getloadavg()[0]:.1f}, medians:")
-        for kind, m in ms.items():
+        for kind, m in costs.items():
             print(f"  {kind}: {m:.1f} ms")
-        a_, b_ = ms["I b + II, without the cache"], ms["I b + II, with it"]
-        c_, d_ = ms["+ free space, without the caches"], ms["+ free space, with them"]
+        a_, b_ = costs["I b + II, without the cache"], costs["I b + II, with it"]
+        c_, d_ = costs["+ free space, without the caches"], costs["+ free space, with them"]
         print(f"  steps I b and II: {a_ / b_:.1f}x with the cache; with free space: {c_ / d_:.1f}x "
               f"with the caches, {d_ / b_:.2f}x the cost of I b + II alone with the cache")
         return
