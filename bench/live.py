@@ -189,13 +189,16 @@ def viewer(reg_name, seconds):
 def flicker(blocks, preset, frames=300, stride=3):
     """Offline: s2 changes while nothing changes, and interpretations until a change shows.
 
+    Each grouping as the live scan's: the held bins with the evidence from
+    free space of the front view's rays (duplog.steps.free_space).
+
     Returns [(window, hold, stay, s2 changes in the steady interpretations
     after the first SETTLE, those interpretations, interpretations from the
     change to s2 holding it)].
     """
     from duplog.capture.acquisition import percept
     from duplog.live import BinHold
-    from duplog.steps import group, interpret
+    from duplog.steps import free_space, group, interpret
     from duplog.settings import OctreeSettings
     from duplog.sim import SimOptions, Simulator
     opts = SimOptions.preset(preset)
@@ -216,7 +219,9 @@ def flicker(blocks, preset, frames=300, stride=3):
                 it = interpret({"f": p}, cap, octree, front="f", stay=stay)
                 n += 1
                 if h.update(it.bins, it.kept) or shown is None:
-                    _, assembly = group(sorted(h.held))
+                    held = sorted(h.held)   # grouped with the evidence, as the live scan does
+                    _, evidence = free_space({"f": p}, cap, octree, it, bins=held)
+                    _, assembly = group(held, evidence=evidence)
                     if n > SETTLE and set(assembly) != set(shown or ()):
                         changes += 1
                     shown = assembly

@@ -231,7 +231,8 @@ def live_main(p, a):
                          window=live.WINDOW if a.frames is None else a.frames,
                          hold=live.HOLD if a.hold is None else a.hold,
                          rate=live.RATE if a.rate is None else a.rate, count=a.count, refine=not a.no_refine,
-                         joint=not a.first_grouping, on_start=on_start, on_update=on_update,
+                         joint=not a.first_grouping, free_space=not a.no_free_space,
+                         on_start=on_start, on_update=on_update,
                          on_take=on_take,
                          on_problem=lambda text: say(f"live: {text}"))
     s = scan.run()
