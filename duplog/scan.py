@@ -305,6 +305,10 @@ def read_replay(directory):
             f"{directory} has no capture settings: save f1 there as capture.toml "
             f"(the tilt and offsets the recordings were made with)")
     capture = load_settings(cap, CaptureSettings)
+    if capture.registration == "factory":
+        raise RecordingError(
+            f"{cap} asks for registration = factory, which a recording cannot give (it holds no "
+            f"Kinect's factory tables): set registration = kinect (or auto) there")
     octp = _first(directory, OCTREE_FILES)
     octree = load_settings(octp, OctreeSettings) if octp else None
     cal = os.path.join(directory, CALIBRATION_DIR)

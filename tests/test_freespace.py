@@ -13,7 +13,7 @@ import pytest
 from duplog.evaluation.generate import generate
 from duplog.grid import DX, DY, DZ, VIEW_ANGLES, VIEWS, tilt_rotation, view_rotation
 from duplog.kinect.camera import DEPTH, pixel_rays
-from duplog.representation import Bin, Evidence, occupied_bins
+from duplog.representation import Evidence, occupied_bins
 from duplog.settings import CaptureSettings
 from duplog.vision.freespace import MIN_PASSES, MIN_VIEWS, evidence, free_space
 from duplog.vision.refinement import Correction
@@ -168,7 +168,6 @@ def test_evidence_of_a_cloud_keeps_counted_bins_out(scanned):
 def test_evidence_states():
     ev = Evidence(frozenset({(0, 0, 0)}), frozenset({(1, 0, 0)}), {(2, 0, 0): "r", (3, 0, 0): ""})
     assert [ev.state(x, 0, 0) for x in range(5)] == ["empty", "unknown", "r", "", None]
-    assert Bin(0, 0, 0, "r")      # the records live side by side in duplog.representation
 
 
 def test_the_cache_traces_a_kept_view_once_and_gives_the_same_counts():

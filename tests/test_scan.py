@@ -2,6 +2,8 @@
 
 import os
 
+import re
+
 import numpy as np
 import pytest
 
@@ -131,6 +133,23 @@ def test_replay_bad_directories(register, run_tool, tmp_path):
     assert register.string("s2").read() == "d22(0,0,0,r).\n"     # nothing changed
     with pytest.raises(RecordingError):
         read_replay(str(tmp_path))
+
+
+def test_replay_of_a_capture_saved_with_factory_registration(register, run_tool, tmp_path):
+    """A recording holds no Kinect's factory tables: the file that asks for them is named."""
+    setup_structures(run_tool)
+    register.string("s2").write("d22(0,0,0,r).\n")
+    d = tmp_path / "scan"
+    write_replay(str(d), SMALL, sim_options("clean", seed=2), frames=1, calibration=False)
+    toml = d / "capture.toml"
+    text = toml.read_text().replace('registration = "auto"', 'registration = "factory"')
+    toml.write_text(re.sub(r'(?m)^source = .*$', 'source = "kinect"', text))     # saved from a live Kinect
+    assert 'registration = "factory"' in toml.read_text()
+    out = run_tool("scan", "--replay", d, timeout=300)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert f"{toml} asks for registration = factory" in out.stderr
+    assert "set registration = kinect (or auto) there" in out.stderr
+    assert register.string("s2").read() == "d22(0,0,0,r).\n"
 
 
 def test_scan_without_register(run_tool, monkeypatch):

@@ -2,7 +2,7 @@
 % three_bins_are_a_block.pl, but depth rays passed through the window's five
 % other bins.  A block there would have five bins seen empty:
 % P_block * P_seen_empty^5 = 9.5e-16, less than the three bins as noise,
-% P_fp^3 = 8e-6, so worth_seen/4 does not admit the window and the bins are
+% P_fp^3 = 8e-6, so worth_seen/5 does not admit the window and the bins are
 % noise (without the evidence they are a block, 3.04e-4).  probfilter would not
 % send such a window; it is given here to show that the rules decide.
 % (The data is what probfilter adds for this query; see the head of ../block_grouping.pl.)
