@@ -1,7 +1,6 @@
 """The scan end to end: the demo, a simulated recording replayed, outputs, bad input."""
 
 import os
-
 import re
 
 import numpy as np
