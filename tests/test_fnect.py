@@ -181,6 +181,8 @@ def test_usb_verbs_without_a_kinect(run_tool):
     for verb in (("--tilt", "22"), ("--state",)):
         out = run_tool("fnect", *verb)
         assert out.returncode == 2 and "no Kinect v1" in out.stderr and "\n" not in out.stderr.strip()
+    # the registration in use is said first, a Kinect or not
+    assert out.stdout.startswith("registration: kinect model") and "no factory registration" in out.stdout
 
 
 def test_settings_verbs_and_files(setup, run_tool, tmp_path):

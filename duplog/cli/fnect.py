@@ -74,10 +74,7 @@ def usb_verbs(a):
             setting = h.read().registration
         finally:
             h.close()
-    st = usb.open_motor(a.kinect).state()
-    g = ", ".join(f"{v:.2f}" for v in st.accel_mks())
-    print(f"accel {st.accel[0]} {st.accel[1]} {st.accel[2]} counts ({g} m/s^2)  "
-          f"tilt {-st.tilt:g} deg down  status {st.status}")
+    # The registration first: it is known without a Kinect (a model), and says so.
     from duplog.kinect.camera import describe_registration
     factory, why = None, ""
     if setting in ("auto", "factory"):
@@ -86,7 +83,11 @@ def usb_verbs(a):
             factory, why = read_factory_registration(a.kinect)
         except DuplogError as exc:
             why = str(exc)
-    print(describe_registration(setting, factory, why))
+    print(describe_registration(setting, factory, why), flush=True)
+    st = usb.open_motor(a.kinect).state()
+    g = ", ".join(f"{v:.2f}" for v in st.accel_mks())
+    print(f"accel {st.accel[0]} {st.accel[1]} {st.accel[2]} counts ({g} m/s^2)  "
+          f"tilt {-st.tilt:g} deg down  status {st.status}")
     return 0
 
 
