@@ -210,10 +210,19 @@ def _digest(texts):
             with open(os.path.join(here, name), "rb") as f:
                 own += f.read()
     versions = _package_version("problog", "version.py") + _package_version("pysat", "__init__.py")
-    h = hashlib.sha256(f"{FORMAT}\0{versions}\0".encode() + own + b"\0")
+    h = hashlib.sha256(f"{FORMAT}\0{grounder_name()}\0{versions}\0".encode() + own + b"\0")
     for t in texts:
         h.update(t.encode("utf-8") + b"\0")
     return h.hexdigest()[:40]
+
+
+def grounder_name():
+    """Which grounder makes ground programs: ``duplog`` (duplog.logic.grounder, ProbLog's where it
+    does not cover a KB or query) or ``problog`` (ProbLog's always); $DUPLOG_GROUNDER chooses."""
+    name = os.environ.get("DUPLOG_GROUNDER", "duplog")
+    if name not in ("duplog", "problog"):
+        raise KnowledgeBaseError(f"DUPLOG_GROUNDER={name!r} is not a grounder: give duplog or problog")
+    return name
 
 
 def _key(goal, data):
@@ -249,8 +258,11 @@ class KnowledgeBase:
             from duplog.logic.store import Store
             self._store = Store.open(self.digest, None if store is True else store)
         self._engine = self._db = None
+        self._statements = ()        # the prepared program's statements
+        self._program = None         # the KB compiled for duplog.logic.grounder (False: not covered)
         self._static = {}            # the KB's facts asked by Python (duplog.logic's steps)
-        self.groundings = 0          # queries ProbLog grounded in this process
+        self.groundings = 0          # queries grounded in this process
+        self.problog_groundings = 0  # ... of them by ProbLog's grounder
         if self._store is None or "loaded" not in self._store.entries:
             self._load()
             if self._store is not None:
@@ -278,8 +290,10 @@ class KnowledgeBase:
                 if self._store is not None and value is not None:
                     self._store.add(STATIC_KEY, value)
             if answers or self._db is None:
-                self._db = self._engine.prepare(self._with_answers(program, answers))
+                program = self._with_answers(program, answers)
+                self._db = self._engine.prepare(program)
             _builtins_read(self._db)
+            self._statements = list(program)
         except KnowledgeBaseError:
             raise
         except Exception as exc:  # ProbLog's parse errors are of many types
@@ -493,8 +507,47 @@ class KnowledgeBase:
             self._grounds.clear()
 
     def _ground(self, goal, data):
+        """A query's Ground: by duplog.logic.grounder where it covers the KB and the query, else by ProbLog."""
+        self._load()
+        program = self._compiled()
+        if program is not None:
+            from duplog.logic.grounder import Unsupported
+            try:
+                g = program.ground(goal, data)
+            except Unsupported:
+                pass
+            else:
+                self.groundings += 1
+                return g
+        self.problog_groundings += 1
+        return self._ground_problog(goal, data)
+
+    def _compiled(self):
+        """The KB compiled for duplog.logic.grounder, or None where it is not covered (or
+        $DUPLOG_GROUNDER is ``problog``)."""
+        self._load()
+        if self._program is None:
+            self._program = False
+            if grounder_name() == "duplog":
+                from duplog.logic.grounder import Program, Unsupported
+                try:
+                    self._program = Program(self._statements, self._engine.get_builtins(), self._library)
+                except Unsupported:
+                    pass
+        return self._program or None
+
+    def _library(self, functor, arity):
+        """Whether ProbLog's clause database has clauses for a predicate the program does not define
+        (ProbLog's libraries; a predicate only called, such as a data predicate, has an empty node)."""
+        from problog.logic import Term
+
+        i = self._db.find(Term(functor, *([None] * arity)))
+        return i is not None and self._db.get_node(i) != ()
+
+    def _ground_problog(self, goal, data):
         import gc
 
+        from problog.cycles import break_cycles
         from problog.formula import LogicDAG, LogicFormula
         from problog.logic import Term
 
@@ -515,7 +568,7 @@ class KnowledgeBase:
         self.groundings += 1
         node = dict((str(n), i) for n, i, _ in lf.labeled()).get(goal)
         if node is not None and node != 0 and not _acyclic(lf):
-            lf = _keeping_names(LogicDAG).create_from(lf)
+            lf = break_cycles(lf, _keeping_names(LogicDAG)())
             node = dict((str(n), i) for n, i, _ in lf.labeled()).get(goal)
         if node is None or node == 0:
             return Ground((), node)
