@@ -8,7 +8,8 @@ surface (bins with a face open sideways or up), as a scan sees them.
 
 * warm, first sight: steps III and IV in one process, KBs loaded, no store,
   every query grounded and solved (the process's memo cleared before each
-  run).  Recurring groups: the same with a store that holds what scans of
+  run); the same with ProbLog's grounder (DUPLOG_GROUNDER=problog) in the same
+  run.  Recurring groups: the same with a store that holds what scans of
   other random assemblies left (a copy each run, never this scene's own
   entries).  Hot: the same scan again.  A scan after a change: one block
   taken off, the first scan's ground programs and answers kept in the process
@@ -287,6 +288,12 @@ def main(argv=None):
     hot = median_ms(lambda: steps(kb3, kb4, bins, memo=True), runs)
     print(f"warm, first sight (every query grounded and solved): step III {t3:.0f} ms, step IV {t4:.0f} ms,"
           f" both {warm:.0f} ms (goal < 150)")
+    os.environ["DUPLOG_GROUNDER"] = "problog"       # the same, ProbLog's grounder for every query
+    p3, p4 = fresh_kbs()
+    warm_p = median_ms(lambda: steps(p3, p4, bins), runs)
+    del os.environ["DUPLOG_GROUNDER"]
+    print(f"  the same with ProbLog's grounder (DUPLOG_GROUNDER=problog): {warm_p:.0f} ms"
+          f" ({warm_p / warm:.1f}x duplog.logic.grounder's)")
     ev = scene_evidence(nine)
     t3e = median_ms(lambda: (kb3.clear_memo(), block_grouping.run(kb3, bins, evidence=ev)), runs)
     warm_e = median_ms(lambda: steps(kb3, kb4, bins, evidence=ev), runs)
@@ -309,8 +316,11 @@ def main(argv=None):
     # assembly), the first scan's ground programs and answers kept in the process.
     from duplog.assembly import violations
     changed = [nine[:i] + nine[i + 1:] for i in range(len(nine)) if not violations(nine[:i] + nine[i + 1:])]
-    for workers in ("1", "2"):
+    for workers in ("1", "2", "problog"):
+        grounder = "problog" if workers == "problog" else "duplog"
+        workers = "1" if workers == "problog" else workers
         os.environ["DUPLOG_WORKERS"] = workers
+        os.environ["DUPLOG_GROUNDER"] = grounder
         rescan, rescan_e = [], []
         for v in changed:
             vb = visible_bins(v)
@@ -319,8 +329,11 @@ def main(argv=None):
                 steps(k3, k4, bins, memo=True, evidence=first_ev)
                 out.append(median_ms(lambda: steps(k3, k4, vb, memo=True, evidence=ev_v), 1))
         print(f"warm, a scan after one block is taken off ({len(changed)} ways; the first scan kept;"
-              f" {workers} worker{'s' if workers != '1' else ''}): {statistics.median(rescan):.0f} ms (goal < 50);"
+              f" {workers} worker{'s' if workers != '1' else ''}"
+              f"{', ProbLog' + chr(39) + 's grounder' if grounder == 'problog' else ''}):"
+              f" {statistics.median(rescan):.0f} ms (goal < 50);"
               f" with evidence from free space {statistics.median(rescan_e):.0f} ms")
+    del os.environ["DUPLOG_GROUNDER"]
     os.environ["DUPLOG_WORKERS"] = "1"
     first = {}
     for workers in ("1", "2"):

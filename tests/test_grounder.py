@@ -29,6 +29,8 @@ from test_logic import visible_bins
 from test_logic_memo import random_bins, random_evidence
 
 OPEN_DOMAIN = os.path.join(KB_DIR, "domain_open.pl")
+# LANGUAGE below uses == and \\== on purpose, which ProbLog's parser warns of
+pytestmark = pytest.mark.filterwarnings("ignore:The use of")
 
 
 def evaluate(g, true):

@@ -9,12 +9,14 @@ this module keeps its meaning:
   prepared by ``DefaultEngine().prepare`` once; every query extends that clause
   database with its data facts (``ClauseDB.extend``), so the rules are never
   parsed or prepared again;
-* ProbLog grounds the query goal into a propositional formula, kept as a
-  :class:`Ground` (the ground program).  The knowledge bases are written so
-  that it has no cycles (each node refers to earlier nodes only); a formula
-  with cycles (a KB recursing through probabilistic facts) is first given to
-  LogicDAG, which breaks them so that recursive rules keep their least-model
-  meaning;
+* the query goal is grounded into a propositional formula, kept as a
+  :class:`Ground` (the ground program): by duplog.logic.grounder, which
+  evaluates the KB's parsed clauses itself, or by ProbLog's grounder for a
+  KB or query outside what that covers ($DUPLOG_GROUNDER=problog: always).
+  The knowledge bases are written so that it has no cycles (each node refers
+  to earlier nodes only); a formula with cycles (a KB recursing through
+  probabilistic facts, grounded by ProbLog) is first given to ProbLog's
+  cycle breaking, so that recursive rules keep their least-model meaning;
 * the explanation is the set of probabilistic facts S that makes the goal true
   and has the largest product of probabilities of the facts in S; facts outside
   S cost nothing (unlike ProbLog 2's ``mpe``, which also multiplies 1 - p of
@@ -36,7 +38,8 @@ A query is ``(goal, data)``: a 0-ary goal of the KB and data facts
 user wrote is ever parsed by ProbLog (see duplog.logic.queries).  Ground
 programs and answers are kept by query, in memory and in the per-user store
 (duplog.logic.store), together with the KB's static answers: a process whose
-queries have all been asked before never imports ProbLog.  That is sound
+queries have all been asked before never imports ProbLog (one that grounds
+imports its parser, and its engine to prepare the KB).  That is sound
 because a ground program depends on the knowledge base's text (the store's
 key) and the query alone; callers make recurring queries equal by giving data
 relative to the query's own origin (the KBs' rule on positions).  Queries
