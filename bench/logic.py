@@ -13,7 +13,7 @@ surface (bins with a face open sideways or up), as a scan sees them.
   other random assemblies left (a copy each run, never this scene's own
   entries).  Hot: the same scan again.  A scan after a change: one block
   taken off, the first scan's ground programs and answers kept in the process
-  (as a long-running scanner has them); also with 2 worker processes.  First
+  (as a long-running scanner has them); also with ProbLog's grounder.  First
   sight and the scan after a change also with evidence from free space as a
   scan gives it (step III's rays facts; scene_evidence), in the same run.
 * cold: the whole pipe through the tools, form | probfilter III | form |
@@ -272,7 +272,6 @@ def main(argv=None):
     a = ap.parse_args(argv)
     runs = 3 if a.quick else 7
     work = tempfile.mkdtemp(prefix="duplog_bench_logic_")
-    os.environ["DUPLOG_WORKERS"] = "1"
 
     print(f"load average at the start: {os.getloadavg()[0]:.1f}")
     kb3, kb4 = fresh_kbs()
@@ -316,10 +315,7 @@ def main(argv=None):
     # assembly), the first scan's ground programs and answers kept in the process.
     from duplog.assembly import violations
     changed = [nine[:i] + nine[i + 1:] for i in range(len(nine)) if not violations(nine[:i] + nine[i + 1:])]
-    for workers in ("1", "2", "problog"):
-        grounder = "problog" if workers == "problog" else "duplog"
-        workers = "1" if workers == "problog" else workers
-        os.environ["DUPLOG_WORKERS"] = workers
+    for grounder in ("duplog", "problog"):
         os.environ["DUPLOG_GROUNDER"] = grounder
         rescan, rescan_e = [], []
         for v in changed:
@@ -329,18 +325,10 @@ def main(argv=None):
                 steps(k3, k4, bins, memo=True, evidence=first_ev)
                 out.append(median_ms(lambda: steps(k3, k4, vb, memo=True, evidence=ev_v), 1))
         print(f"warm, a scan after one block is taken off ({len(changed)} ways; the first scan kept;"
-              f" {workers} worker{'s' if workers != '1' else ''}"
-              f"{', ProbLog' + chr(39) + 's grounder' if grounder == 'problog' else ''}):"
+              f" {'ProbLog' + chr(39) + 's grounder' if grounder == 'problog' else 'duplog.logic.grounder'}):"
               f" {statistics.median(rescan):.0f} ms (goal < 50);"
               f" with evidence from free space {statistics.median(rescan_e):.0f} ms")
     del os.environ["DUPLOG_GROUNDER"]
-    os.environ["DUPLOG_WORKERS"] = "1"
-    first = {}
-    for workers in ("1", "2"):
-        os.environ["DUPLOG_WORKERS"] = workers
-        first[workers] = median_ms(lambda: steps(kb3, kb4, bins), runs)
-    print(f"warm, first sight with 1 and 2 worker processes: {first['1']:.0f} ms, {first['2']:.0f} ms")
-    os.environ["DUPLOG_WORKERS"] = "1"
 
     bare = median_ms(lambda: subprocess.run([sys.executable, "-c", "pass"], check=True), 3)
     imp = median_ms(lambda: subprocess.run(

@@ -119,33 +119,6 @@ def test_store_off(tmp_path, monkeypatch):
     assert block_grouping.run(kb, CUBE)[0] == [Block("d22", 0, 0, 0, "r")]
 
 
-def test_forked_workers_ground_what_one_process_grounds(tmp_path, monkeypatch):
-    from duplog.evaluation.generate import generate
-    from duplog.logic import engine
-    from test_logic import visible_bins
-    worth = None
-    queries = []
-    for seed in (1, 2, 3):
-        bins = visible_bins(generate(9, seed=seed))
-        for layer, colour, part in block_grouping.layer_queries(bins):
-            for group in block_grouping.components(part):
-                facts = tuple(block_grouping.query_facts(colour, [(layer, group)], {}, worth))
-                queries.append((block_grouping.GOAL, facts))
-    forks = []
-    real = engine._fork_grounding
-    monkeypatch.setattr(engine, "_fork_grounding", lambda kb, share: forks.append(len(share)) or real(kb, share))
-    one = KnowledgeBase(KB3, store=False)
-    two = KnowledgeBase(KB3, store=str(tmp_path / "cache"))
-    two.ground_many(queries, workers=2)
-    assert forks and sum(forks) < len(queries)            # a worker took a share, this process the rest
-    assert two.groundings == len(set(queries))
-    for goal, data in queries:
-        assert two.ground(goal, data) == one.ground(goal, data)
-    assert two.groundings == len(set(queries))             # all kept: nothing grounded again
-    again = KnowledgeBase(KB3, store=str(tmp_path / "cache"))
-    assert all(again.known(goal, data) for goal, data in queries)
-
-
 def test_the_static_answers_are_kept_and_give_the_same_ground_programs(tmp_path, monkeypatch):
     store = str(tmp_path / "cache")
     query = ("grouping", tuple(block_grouping.query_facts("r", [(0, CUBE[:5])], worth=None)))

@@ -227,7 +227,6 @@ def explain(kb, blocks, k=1):
                 facts += [("fits", (kind, i, 0, 0, c)), ("brick_candidate", (brick, c, i, kind, i, 0, 0))]
                 real[("block", (kind, i, 0, 0, c))] = ("block", (kind, x, z, y, c))
             queries.append(((SET_GOAL, tuple(facts)), lambda f, a, real=real: real.get((f, a), (f, a))))
-    kb.ground_many(q for q, _ in queries)
     parts = [(kb.ground(*q), rename) for q, rename in queries]
     return best_explanations(parts, k)
 

@@ -194,11 +194,6 @@ def run_queries(kb, parts, k=1, evidence=None):
     by_colour = {}
     for layer, colour, part in parts:
         by_colour.setdefault(colour, []).append((layer, part))
-    # Every group's pieces as they are when no block of an earlier colour is
-    # near (nearly always): grounded up front, in parallel where there are cores.
-    kb.ground_many((GOAL, data) for colour, lp in by_colour.items()
-                   for (_, facts), _ in _group_queries(kb, colour, lp, {}, worth, evidence)
-                   for data, _ in pieces(facts))
     for colour in sorted(by_colour, key=order.get):
         layer_parts = sorted(by_colour[colour], key=lambda lp: -lp[0])
         taken = {layer: ground_columns(found, layer) for layer, _ in layer_parts}
@@ -332,7 +327,6 @@ def explain_group(kb, facts, k=1):
 
     def solve():
         parts = pieces(facts)
-        kb.ground_many((GOAL, data) for data, _ in parts)
         return best_explanations([(kb.ground(GOAL, data), moved((x, z, 0), POSITIONS))
                                   for data, (x, z) in parts], k)
     return kb.answer(("grouping", facts, k), solve)

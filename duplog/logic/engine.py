@@ -42,8 +42,7 @@ queries have all been asked before never imports ProbLog (one that grounds
 imports its parser, and its engine to prepare the KB).  That is sound
 because a ground program depends on the knowledge base's text (the store's
 key) and the query alone; callers make recurring queries equal by giving data
-relative to the query's own origin (the KBs' rule on positions).  Queries
-nothing keeps can be grounded by forked workers in parallel (ground_many).
+relative to the query's own origin (the KBs' rule on positions).
 """
 
 import functools
@@ -64,9 +63,6 @@ _WEIGHT_SCALE = 1_000_000
 FORMAT = "ground-1"
 # Ground programs kept in memory per knowledge base (a long-running process).
 MEMORY_LIMIT = 50_000
-# The least data (facts) a worker process is started for: its start and the
-# pages it copies cost about what grounding 100 facts does.
-MIN_SHARE = 100
 
 
 @dataclass(frozen=True)
@@ -385,7 +381,7 @@ class KnowledgeBase:
     # --- queries -------------------------------------------------------------------
 
     def ground(self, goal, data):
-        """The Ground of a query: kept in memory and in the store, else grounded by ProbLog."""
+        """The Ground of a query: kept in memory and in the store, else grounded (_ground)."""
         data = tuple(data)
         key = _key(goal, data)
         if self._grounds is not None and key in self._grounds:
@@ -397,70 +393,10 @@ class KnowledgeBase:
             if self._store is not None:
                 self._store.add(key, g.to_json())
         if self._grounds is not None:
-            self._keep(key, g, store=False)
+            if len(self._grounds) >= MEMORY_LIMIT:
+                self._grounds.clear()
+            self._grounds[key] = g
         return g
-
-    def known(self, goal, data):
-        """Whether the Ground of a query is kept (in the process or in the store)."""
-        key = _key(goal, tuple(data))
-        return (self._grounds is not None and key in self._grounds) or (
-            self._store is not None and key in self._store.entries)
-
-    def ground_many(self, queries, workers=None):
-        """Ground the queries [(goal, data)] that nothing keeps yet, in parallel where there are cores.
-
-        Each worker is a fork of this process (the prepared KB shared, copied
-        on write) that grounds its share and sends the Grounds back as JSON;
-        this process grounds a share meanwhile, and whatever a worker fails to
-        send.  A process running other threads grounds alone.  Afterwards
-        every query is kept (memo and store).  Does nothing without a memo.
-        """
-        if self._grounds is None:
-            return
-        todo, seen = [], set()
-        for goal, data in queries:
-            data = tuple(data)
-            key = _key(goal, data)
-            if key not in seen and not self.known(goal, data):
-                seen.add(key)
-                todo.append((goal, data))
-        if workers is None:
-            workers = parallel_workers()
-        import threading
-        if threading.active_count() > 1:    # a fork copies only this thread: never fork beside others
-            workers = 1
-        workers = min(workers, len(todo))
-        if workers < 2:
-            for goal, data in todo:
-                self.ground(goal, data)
-            return
-        shares, sizes = [[] for _ in range(workers)], [0] * workers
-        for q in sorted(todo, key=lambda q: -len(q[1])):     # biggest first, to the lightest share
-            i = sizes.index(min(sizes))
-            shares[i].append(q)
-            sizes[i] += len(q[1])
-        if min(sizes) < MIN_SHARE:          # a worker's start costs more than it would save
-            for goal, data in todo:
-                self.ground(goal, data)
-            return
-        self._load()
-        children = [_fork_grounding(self, share) for share in shares[1:]]
-        for goal, data in shares[0]:
-            self.ground(goal, data)
-        for (pid, fd), share in zip(children, shares[1:]):
-            got = _collect(pid, fd)
-            self.groundings += len(got or ())
-            for (goal, data), value in zip(share, got or ()):
-                self._keep(_key(goal, data), Ground.from_json(value), store=True)
-            for goal, data in share[len(got or ()):]:
-                self.ground(goal, data)
-
-    def _keep(self, key, g, store):
-        if store and self._store is not None and key not in self._store.entries:
-            self._store.add(key, g.to_json())
-        if len(self._grounds) >= MEMORY_LIMIT:
-            self._grounds.clear()
-        self._grounds[key] = g
 
     def explain(self, goal, data, k=1):
         """The k most probable explanations of ``goal`` given data facts.
@@ -631,61 +567,6 @@ def _builtins_read(db):
     if path is not None and path not in db.source_files:
         db.source_files.append(path)
         db.source_parent.append(None)
-
-
-def parallel_workers():
-    """How many processes may ground at once: the CPUs this process may use ($DUPLOG_WORKERS sets it)."""
-    cap = os.environ.get("DUPLOG_WORKERS", "")
-    if cap.isdigit():
-        return max(1, int(cap))
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
-def _fork_grounding(kb, share):
-    """Fork a worker that grounds ``share`` and writes the Grounds as one JSON line: (pid, read fd)."""
-    import json
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:                                    # the worker: ground, send, leave at once
-        code = 1
-        try:
-            os.close(r)
-            out = [kb._ground(goal, data).to_json() for goal, data in share]
-            payload = json.dumps(out, separators=(",", ":")).encode()
-            view = memoryview(payload)
-            while view:
-                view = view[os.write(w, view):]
-            code = 0
-        except BaseException:
-            pass
-        finally:
-            os._exit(code)
-    os.close(w)
-    return pid, r
-
-
-def _collect(pid, fd):
-    """A worker's Grounds (as JSON values), or None if it failed."""
-    import json
-    chunks = []
-    try:
-        while True:
-            b = os.read(fd, 1 << 20)
-            if not b:
-                break
-            chunks.append(b)
-    finally:
-        os.close(fd)
-        _, status = os.waitpid(pid, 0)
-    if status != 0:
-        return None
-    try:
-        return json.loads(b"".join(chunks))
-    except ValueError:
-        return None
 
 
 @functools.lru_cache(maxsize=None)
