@@ -288,3 +288,30 @@ def test_the_environment_chooses_the_grounder(monkeypatch, tmp_path):
     monkeypatch.setenv("DUPLOG_GROUNDER", "prolog")
     with pytest.raises(KnowledgeBaseError, match="DUPLOG_GROUNDER='prolog' is not a grounder"):
         kb_of(tmp_path, "a.\n", "kb4.pl")
+
+
+def test_the_predicates_python_asks_answer_as_with_problog():
+    """facts() and holds() (tiles, set D, worth/1, worth_seen/5 for every count) by the grounder
+    equal ProbLog's engine.query on the same clause database."""
+    from duplog.logic.engine import _py, _term
+    from problog.logic import Term
+    kb3 = KnowledgeBase(os.path.join(KB_DIR, "block_grouping.pl"), store=False)
+    kb4 = KnowledgeBase(os.path.join(KB_DIR, "assembly_grouping.pl"), store=False)
+
+    def problog_rows(kb, functor, arity):
+        return sorted(tuple(_py(a) for a in ans) for ans in kb._engine.query(kb._db, Term(functor, *[None] * arity)))
+    for kb, functor, arity in ((kb3, "worth", 1), (kb4, "tile", 3), (kb4, "kind", 4), (kb4, "in_set", 3),
+                               (kb4, "fixed_set", 0), (kb3, "param", 2), (kb4, "levels", 1)):
+        kb._load()
+        ours = kb._rows(functor, (None,) * arity)
+        assert ours is not None and sorted(ours) == problog_rows(kb, functor, arity) and ours
+    held = 0
+    for counts in itertools.product(range(9), range(9), range(9), range(3), range(3)):
+        if sum(counts[:4]) > 8:
+            continue
+        ours = kb3._rows("worth_seen", counts)
+        assert ours is not None
+        theirs = kb3._engine.query(kb3._db, _term("worth_seen", counts))
+        assert bool(ours) == bool(theirs), counts
+        held += bool(ours)
+    assert held > 50

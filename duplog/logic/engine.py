@@ -339,8 +339,23 @@ class KnowledgeBase:
 
         if self._db.find(Term(functor, *([None] * arity))) is None:
             return None
+        rows = self._rows(functor, (None,) * arity)
+        if rows is not None:
+            return rows
         out = self._engine.query(self._db, Term(functor, *([None] * arity)))
         return [tuple(_py(a) for a in ans) for ans in out]
+
+    def _rows(self, functor, args):
+        """The answers of a deterministic predicate (args: values, None where free) by
+        duplog.logic.grounder, or None where it leaves them to ProbLog (or the KB is loading)."""
+        program = self._compiled()
+        if program is None:
+            return None
+        from duplog.logic.grounder import Unsupported
+        try:
+            return program.rows(functor, args)
+        except Unsupported:
+            return None
 
     def _kept(self, key, compute):
         """A value computed once per KB: kept in the process and the store, else computed."""
@@ -375,7 +390,8 @@ class KnowledgeBase:
         args = tuple(args)
 
         def ask():
-            return bool(self._engine.query(self._db, _term(functor, args)))
+            rows = self._rows(functor, args)
+            return bool(rows if rows is not None else self._engine.query(self._db, _term(functor, args)))
         return bool(self._kept(f"holds:{functor}{args!r}", ask))
 
     # --- queries -------------------------------------------------------------------
@@ -465,6 +481,8 @@ class KnowledgeBase:
         """The KB compiled for duplog.logic.grounder, or None where it is not covered (or
         $DUPLOG_GROUNDER is ``problog``)."""
         self._load()
+        if not self._statements:        # loading: the static answers are asked of ProbLog
+            return None
         if self._program is None:
             self._program = False
             if grounder_name() == "duplog":

@@ -214,6 +214,21 @@ class Program:
             self._pure[key] = out
         return out
 
+    def rows(self, functor, args):
+        """The answers (arg tuples) of a deterministic predicate given no data; ``args``: values, None
+        where free.  Unsupported if an answer rests on a probabilistic fact."""
+        q = _Query(self, ())
+        pattern = tuple(_FREE if a is None else a for a in args)
+        try:
+            table = q.table((functor, len(args)), pattern)
+        except RecursionError:
+            raise Unsupported("recursion too deep") from None
+        except (TypeError, ValueError, ArithmeticError, OverflowError):
+            raise Unsupported("an error ProbLog reports") from None
+        if any(lit != 0 for _, lit in table):
+            raise Unsupported("a probabilistic predicate")
+        return [a for a, _ in table]
+
     def ground(self, goal, data):
         """The Ground of 0-ary ``goal`` given data facts [(functor, args)]; Unsupported if outside."""
         q = _Query(self, data)
