@@ -315,3 +315,48 @@ def test_the_predicates_python_asks_answer_as_with_problog():
         assert bool(ours) == bool(theirs), counts
         held += bool(ours)
     assert held > 50
+
+
+def test_the_arithmetic_is_problogs():
+    """Every function of the grounder's table computes what ProbLog's own table does."""
+    from problog.logic import _arithmetic_functions as theirs
+    from duplog.logic.grounder import FUNCTIONS
+    samples = {0: [()], 1: [(7,), (-7,), (2.5,), (-2.5,), (0.5,), (3.5,)],
+               2: [(7, 2), (-7, 2), (7, -2), (7.5, 2), (2, 3), (2, -1), (0.5, 0.25), (9, 3)]}
+    assert len(FUNCTIONS) > 30
+    for (name, arity), f in FUNCTIONS.items():
+        g = theirs[(name, arity)]
+        for args in samples[arity]:
+            try:
+                want = g(*args)
+            except (ValueError, TypeError, ZeroDivisionError, OverflowError) as exc:
+                with pytest.raises(type(exc)):
+                    f(*args)
+                continue
+            got = f(*args)
+            assert type(got) is type(want) and got == pytest.approx(want), (name, args)
+
+
+def test_the_compiled_program_kept_grounds_alike_and_spares_problogs_import(tmp_path, recorded):
+    import json
+    import subprocess
+    import sys
+    from duplog.logic.grounder import Program
+    kb = KnowledgeBase(os.path.join(KB_DIR, "block_grouping.pl"), store=False)
+    program = kb._compiled()
+    again = Program.from_json(json.loads(json.dumps(program.to_json())))
+    for goal, data, ours, _ in recorded[:150]:
+        if goal == "grouping":
+            assert again.ground(goal, data) == ours
+    # a fresh process whose store holds the KB (from an earlier scan) grounds a new query without ProbLog
+    store = str(tmp_path / "cache")
+    first = KnowledgeBase(os.path.join(KB_DIR, "block_grouping.pl"), store=store)
+    block_grouping.run(first, visible_bins(generate(3, seed=3)))
+    code = ("import sys; from duplog.logic import block_grouping; from duplog.logic.engine import KnowledgeBase;"
+            "from duplog.representation import Bin;"
+            f"kb = KnowledgeBase({os.path.join(KB_DIR, 'block_grouping.pl')!r}, store={store!r});"
+            "bins = [Bin(x, z, y, 'g') for x in (2, 3) for z in (0, 1) for y in (0, 1)][:7];"
+            "print(block_grouping.run(kb, bins)[0], kb.groundings, 'problog' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    *_, grounded, imported = out.split()
+    assert int(grounded) > 0 and imported == "False" and "d22" in out

@@ -335,21 +335,23 @@ class KnowledgeBase:
         return out
 
     def _query_rows(self, functor, arity):
+        """The answers of a deterministic predicate, None if the KB has no clauses for it."""
         from problog.logic import Term
 
-        if self._db.find(Term(functor, *([None] * arity))) is None:
-            return None
         rows = self._rows(functor, (None,) * arity)
         if rows is not None:
             return rows
+        self._load()
+        if self._db.find(Term(functor, *([None] * arity))) is None:
+            return None
         out = self._engine.query(self._db, Term(functor, *([None] * arity)))
         return [tuple(_py(a) for a in ans) for ans in out]
 
     def _rows(self, functor, args):
-        """The answers of a deterministic predicate (args: values, None where free) by
-        duplog.logic.grounder, or None where it leaves them to ProbLog (or the KB is loading)."""
+        """The answers of a deterministic predicate the program defines (args: values, None
+        where free) by duplog.logic.grounder, or None where it leaves them to ProbLog."""
         program = self._compiled()
-        if program is None:
+        if program is None or not program.defines((functor, len(args))):
             return None
         from duplog.logic.grounder import Unsupported
         try:
@@ -364,7 +366,6 @@ class KnowledgeBase:
         if self._store is not None and key in self._store.entries:
             value = self._store.entries[key]
         else:
-            self._load()
             value = compute()
             if self._store is not None:
                 self._store.add(key, value)
@@ -377,6 +378,7 @@ class KnowledgeBase:
         """Whether the knowledge base has clauses for functor/arity."""
         def from_kb():
             from problog.logic import Term
+            self._load()
             return self._db.find(Term(functor, *([None] * arity))) is not None
         return bool(self._kept(f"defines:{functor}/{arity}", from_kb))
 
@@ -391,7 +393,10 @@ class KnowledgeBase:
 
         def ask():
             rows = self._rows(functor, args)
-            return bool(rows if rows is not None else self._engine.query(self._db, _term(functor, args)))
+            if rows is None:
+                self._load()
+                rows = self._engine.query(self._db, _term(functor, args))
+            return bool(rows)
         return bool(self._kept(f"holds:{functor}{args!r}", ask))
 
     # --- queries -------------------------------------------------------------------
@@ -463,7 +468,6 @@ class KnowledgeBase:
 
     def _ground(self, goal, data):
         """A query's Ground: by duplog.logic.grounder where it covers the KB and the query, else by ProbLog."""
-        self._load()
         program = self._compiled()
         if program is not None:
             from duplog.logic.grounder import Unsupported
@@ -478,19 +482,24 @@ class KnowledgeBase:
         return self._ground_problog(goal, data)
 
     def _compiled(self):
-        """The KB compiled for duplog.logic.grounder, or None where it is not covered (or
+        """The KB compiled for duplog.logic.grounder (kept in the store: a process that finds it
+        there imports no ProbLog to ground), or None where it is not covered (or
         $DUPLOG_GROUNDER is ``problog``)."""
-        self._load()
-        if not self._statements:        # loading: the static answers are asked of ProbLog
-            return None
-        if self._program is None:
-            self._program = False
-            if grounder_name() == "duplog":
-                from duplog.logic.grounder import Program, Unsupported
+        if self._program is None and grounder_name() == "duplog":
+            from duplog.logic.grounder import Program, Unsupported
+            kept = self._store.entries.get(PROGRAM_KEY) if self._store is not None else None
+            program = Program.from_json(kept) if kept else kept
+            if program is None:
+                self._load()
+                if not self._statements:        # loading: the static answers are asked of ProbLog
+                    return None
                 try:
-                    self._program = Program(self._statements, self._engine.get_builtins(), self._library)
+                    program = Program(self._statements, self._engine.get_builtins(), self._library)
                 except Unsupported:
-                    pass
+                    program = False
+                if self._store is not None and PROGRAM_KEY not in self._store.entries:
+                    self._store.add(PROGRAM_KEY, program.to_json() if program else False)
+            self._program = program
         return self._program or None
 
     def _library(self, functor, arity):
@@ -534,6 +543,8 @@ class KnowledgeBase:
 
 # The store's entry of the static predicates' answers (KnowledgeBase._static_answers).
 STATIC_KEY = "static-answers"
+# ... and of the KB compiled for duplog.logic.grounder (False: it does not cover the KB).
+PROGRAM_KEY = "grounder-program"
 
 
 def _encoded(answers):

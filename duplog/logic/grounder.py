@@ -31,6 +31,9 @@ tuples (functor, arg, ...), the same values duplog.logic.engine names facts
 with; a clause's variables are ``_Var`` slots of an environment list.
 """
 
+import math
+import operator
+
 from duplog.logic.engine import Ground
 
 
@@ -58,6 +61,33 @@ def _unquote(name):
     return name[1:-1] if len(name) > 1 and name[0] == "'" == name[-1] else name
 
 
+def _div(a, b):
+    return (a - a % b) // b
+
+
+def _sign(x):
+    return 1 if x > 0 else -1 if x < 0 else 0
+
+
+# Arithmetic as ProbLog evaluates it (problog.logic's function table: Python's operators
+# and math; "rem" is Python's %, "div" floors, "round" is Python's round): checked against
+# ProbLog's table by tests/test_grounder.py.  A function not here is ProbLog's to compute.
+FUNCTIONS = {
+    ("+", 2): operator.add, ("-", 2): operator.sub, ("*", 2): operator.mul,
+    ("/", 2): operator.truediv, ("//", 2): operator.floordiv, ("mod", 2): operator.mod,
+    ("rem", 2): operator.mod, ("div", 2): _div, ("**", 2): operator.pow, ("^", 2): operator.pow,
+    ("/\\", 2): operator.and_, ("\\/", 2): operator.or_, ("xor", 2): operator.xor,
+    ("<<", 2): operator.lshift, (">>", 2): operator.rshift,
+    ("+", 1): operator.pos, ("-", 1): operator.neg, ("\\", 1): operator.invert,
+    ("abs", 1): abs, ("min", 2): min, ("max", 2): max, ("sign", 1): _sign,
+    ("integer", 1): int, ("float", 1): float, ("truncate", 1): lambda x: int(math.trunc(x)),
+    ("floor", 1): lambda x: int(math.floor(x)), ("ceiling", 1): lambda x: int(math.ceil(x)),
+    ("round", 1): lambda x: int(round(x)), ("atan2", 2): math.atan2, ("atan", 2): math.atan2,
+    ("exp", 2): math.pow, ("pi", 0): lambda: math.pi, ("e", 0): lambda: math.e,
+}
+FUNCTIONS.update({(name, 1): getattr(math, name) for name in
+                  ("exp", "log", "log10", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan")})
+
 _COMPARISONS = {
     "<": lambda a, b: a < b, ">": lambda a, b: a > b,
     "=<": lambda a, b: a <= b, ">=": lambda a, b: a >= b,
@@ -82,20 +112,62 @@ class Program:
     Unsupported if a statement is outside the covered language.
     """
 
-    def __init__(self, statements, builtins, defined):
-        from problog.logic import _arithmetic_functions
-        self._functions = _arithmetic_functions
+    def __init__(self, statements=(), builtins=(), defined=None):
         self._builtins = set(builtins)
-        self._defined = defined
         self.clauses = {}           # (functor, arity) -> [_Clause] in program order
-        self.facts = {}             # (functor, arity) -> [(args, prob or None)] of ground facts
-        self._unknown = {}          # (functor, arity) -> whether a call to it fails (no clauses anywhere)
+        self.facts = {}             # (functor, arity) -> [(args, prob or None, order)] of ground facts
+        self.unknown = set()        # predicates called, not defined: data (a call fails without any)
         self._kept = {}             # deterministic answers of data-free calls, kept between queries
         self._pure = {}             # (sig, data sigs) -> whether a call reads no data
         order = 0
         for stmt in statements:
             order += 1
             self._add(stmt, order)
+        for clauses in list(self.clauses.values()):
+            for c in clauses:
+                for goal in c.body:
+                    sig = goal[1] if goal[0] in ("call", "not") else None
+                    if sig is not None and sig not in self.clauses and sig not in self.facts:
+                        if defined is not None and defined(*sig):
+                            raise Unsupported(f"library predicate {sig[0]}/{sig[1]}")
+                        self.unknown.add(sig)
+
+    def to_json(self):
+        """The compiled program as a JSON value (what the store keeps; see from_json)."""
+        def goal(g):
+            if g[0] == "cmp":
+                return ["cmp", _COMPARISON_NAMES[g[1]], _enc(g[2]), _enc(g[3])]
+            if g[0] in ("call", "not"):
+                return [g[0], list(g[1]), [_enc(a) for a in g[2]]]
+            return [g[0]] + [_enc(a) for a in g[1:]]
+        return {"clauses": [[list(sig), [[c.index, [_enc(a) for a in c.head], [goal(g) for g in c.body],
+                                          _enc(c.prob), c.nvars] for c in cs]]
+                            for sig, cs in self.clauses.items()],
+                "facts": [[list(sig), [[[_enc(a) for a in args], p, order] for args, p, order in rows]]
+                          for sig, rows in self.facts.items()],
+                "unknown": [list(sig) for sig in sorted(self.unknown)]}
+
+    @classmethod
+    def from_json(cls, value):
+        """A Program from to_json's value, or None if it does not read."""
+        def goal(g):
+            if g[0] == "cmp":
+                return ("cmp", _COMPARISONS[g[1]], _dec(g[2]), _dec(g[3]))
+            if g[0] in ("call", "not"):
+                return (g[0], (g[1][0], g[1][1]), tuple(_dec(a) for a in g[2]))
+            return (g[0],) + tuple(_dec(a) for a in g[1:])
+        try:
+            p = cls()
+            for sig, cs in value["clauses"]:
+                p.clauses[(sig[0], sig[1])] = [
+                    _Clause(i, tuple(_dec(a) for a in head), tuple(goal(g) for g in body), _dec(prob), n)
+                    for i, head, body, prob, n in cs]
+            for sig, rows in value["facts"]:
+                p.facts[(sig[0], sig[1])] = [(tuple(_dec(a) for a in args), p_, order) for args, p_, order in rows]
+            p.unknown = {(sig[0], sig[1]) for sig in value["unknown"]}
+        except (KeyError, TypeError, ValueError, IndexError):
+            return None
+        return p
 
     def _add(self, stmt, order):
         from problog.logic import AnnotatedDisjunction, Clause, Or, Term
@@ -188,14 +260,15 @@ class Program:
     def _builtin(self, sig):
         return f"{sig[0]}/{sig[1]}" in self._builtins or f"{_unquote(sig[0])}/{sig[1]}" in self._builtins
 
+    def defines(self, sig):
+        """Whether the program has clauses or facts for sig (functor, arity)."""
+        return sig in self.clauses or sig in self.facts
+
     def fails(self, sig):
-        """Whether a call to sig, with no clauses in the program nor data, fails (not a library predicate)."""
-        out = self._unknown.get(sig)
-        if out is None:
-            if self._builtin(sig) or self._defined(*sig):
-                raise Unsupported(f"library predicate {sig[0]}/{sig[1]}")
-            out = self._unknown[sig] = True
-        return out
+        """A call to sig, with no clauses in the program nor data, fails: a data predicate the
+        query does not give.  Unsupported for a predicate the program never calls (the goal)."""
+        if sig not in self.unknown:
+            raise Unsupported(f"{sig[0]}/{sig[1]} is not the program's")
 
     def pure(self, sig, data_sigs):
         """Whether a call to sig reads no data facts (so its deterministic answers hold for every query)."""
@@ -528,14 +601,43 @@ class _Query:
         if isinstance(t, (int, float)) and not isinstance(t, bool):
             return t
         if isinstance(t, tuple):
-            fn = self.p._functions.get((_unquote(t[0]), len(t) - 1))
+            fn = FUNCTIONS.get((_unquote(t[0]), len(t) - 1))
             if fn is not None:
                 return fn(*[self._value(a, env) for a in t[1:]])
         elif isinstance(t, str):
-            fn = self.p._functions.get((_unquote(t), 0))
+            fn = FUNCTIONS.get((_unquote(t), 0))
             if fn is not None:
                 return fn()
         raise Unsupported("arithmetic on a term that is not a number")
+
+
+_COMPARISON_NAMES = {f: name for name, f in _COMPARISONS.items()}
+
+
+def _enc(t):
+    """A compiled term as JSON: numbers as they are, ["a", atom], ["v", slot], ["t", functor, args]."""
+    c = t.__class__
+    if c is _Var:
+        return ["v", t.i]
+    if c is tuple:
+        return ["t", t[0], [_enc(a) for a in t[1:]]]
+    if c is str:
+        return ["a", t]
+    return t
+
+
+def _dec(v):
+    if isinstance(v, list):
+        if v[0] == "v":
+            return _Var(int(v[1]))
+        if v[0] == "a":
+            return str(v[1])
+        if v[0] == "t":
+            return (str(v[1]),) + tuple(_dec(a) for a in v[2])
+        raise ValueError(v)
+    if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+        return v
+    raise ValueError(v)
 
 
 def _resolve(t, env):
