@@ -136,3 +136,24 @@ def test_explain_k_is_capped(run_tool):
     out = run_tool("probfilter", KB3, "--explain", "1000000", input=layer, timeout=60)
     assert out.returncode == 2 and out.stdout == ""
     assert "at most 20" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_a_kb_outside_the_grounders_language_is_answered_by_problog_and_said(tmp_path):
+    """A KB changed with a disjunction in a body: ProbLog grounds it, the answer is the same, and
+    probfilter says why it is slower."""
+    kb = open(os.path.join(ROOT, "kb", "block_grouping.pl")).read()
+    rule = "explained(X, Z, L, C) :- noise(X, Z, L, C).\n"
+    assert rule in kb
+    path = tmp_path / "or.pl"
+    path.write_text(kb.replace(rule, "explained(X, Z, L, C) :- noise(X, Z, L, C) ; fail.\n"))
+    bins = "grouping(0, r).\n" + "".join(f"bin({x},{z},{y},r). " for x in (0, 1) for z in (0, 1) for y in (0, 1))
+    env = dict(os.environ, DUPLOG_CACHE="off")
+    got = {}
+    for name, p in (("shipped", os.path.join(ROOT, "kb", "block_grouping.pl")), ("or", str(path))):
+        out = subprocess.run([tool_path("probfilter"), p], input=bins, capture_output=True, text=True,
+                             env=env, timeout=120)
+        assert out.returncode == 0, out.stderr
+        got[name] = out
+    assert got["or"].stdout == got["shipped"].stdout == "d22(0,0,0,r).\n"
+    assert "grounded by ProbLog's grounder" in got["or"].stderr and "disjunction (;)" in got["or"].stderr
+    assert "ProbLog's grounder" not in got["shipped"].stderr

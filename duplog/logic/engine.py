@@ -262,6 +262,7 @@ class KnowledgeBase:
         self._static = {}            # the KB's facts asked by Python (duplog.logic's steps)
         self.groundings = 0          # queries grounded in this process
         self.problog_groundings = 0  # ... of them by ProbLog's grounder
+        self.uncovered = None        # why duplog.logic.grounder left the KB or a query to ProbLog
         if self._store is None or "loaded" not in self._store.entries:
             self._load()
             if self._store is not None:
@@ -473,8 +474,8 @@ class KnowledgeBase:
             from duplog.logic.grounder import Unsupported
             try:
                 g = program.ground(goal, data)
-            except Unsupported:
-                pass
+            except Unsupported as exc:
+                self.uncovered = str(exc)
             else:
                 self.groundings += 1
                 return g
@@ -488,17 +489,21 @@ class KnowledgeBase:
         if self._program is None and grounder_name() == "duplog":
             from duplog.logic.grounder import Program, Unsupported
             kept = self._store.entries.get(PROGRAM_KEY) if self._store is not None else None
-            program = Program.from_json(kept) if kept else kept
+            program = None
+            if isinstance(kept, dict) and isinstance(kept.get("uncovered"), str):
+                program, self.uncovered = False, kept["uncovered"]
+            elif kept is not None:
+                program = Program.from_json(kept)
             if program is None:
                 self._load()
                 if not self._statements:        # loading: the static answers are asked of ProbLog
                     return None
                 try:
                     program = Program(self._statements, self._engine.get_builtins(), self._library)
-                except Unsupported:
-                    program = False
+                except Unsupported as exc:
+                    program, self.uncovered = False, str(exc)
                 if self._store is not None and PROGRAM_KEY not in self._store.entries:
-                    self._store.add(PROGRAM_KEY, program.to_json() if program else False)
+                    self._store.add(PROGRAM_KEY, program.to_json() if program else {"uncovered": self.uncovered})
             self._program = program
         return self._program or None
 

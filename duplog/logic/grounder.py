@@ -129,7 +129,7 @@ class Program:
                     sig = goal[1] if goal[0] in ("call", "not") else None
                     if sig is not None and sig not in self.clauses and sig not in self.facts:
                         if defined is not None and defined(*sig):
-                            raise Unsupported(f"library predicate {sig[0]}/{sig[1]}")
+                            raise Unsupported(f"it calls the library predicate {sig[0]}/{sig[1]}")
                         self.unknown.add(sig)
 
     def to_json(self):
@@ -173,15 +173,15 @@ class Program:
         from problog.logic import AnnotatedDisjunction, Clause, Or, Term
 
         if isinstance(stmt, (AnnotatedDisjunction, Or)):
-            raise Unsupported("annotated disjunction")
+            raise Unsupported("it has an annotated disjunction")
         if isinstance(stmt, Clause):
             head, body = stmt.head, stmt.body
             if head.functor == "_directive":
-                raise Unsupported("directive")
+                raise Unsupported("it has a directive")
         elif type(stmt) is Term:
             head, body = stmt, None
         else:
-            raise Unsupported(type(stmt).__name__)
+            raise Unsupported(f"it has a statement of kind {type(stmt).__name__}")
         names = {}
         h = tuple(self._term(a, names) for a in head.args)
         prob = head.probability
@@ -207,10 +207,10 @@ class Program:
         if isinstance(t, Constant):
             v = t.value
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise Unsupported("string constant")
+                raise Unsupported("it has a string")
             return v
         if t.probability is not None:
-            raise Unsupported("probability inside a term")
+            raise Unsupported("it has a probability inside a term")
         if not t.args:
             return t.functor
         return (t.functor,) + tuple(self._term(a, names) for a in t.args)
@@ -226,18 +226,18 @@ class Program:
                 todo[:0] = [g.op1, g.op2]
                 continue
             if isinstance(g, Or) or isinstance(g, Var):
-                raise Unsupported("disjunction or variable goal")
+                raise Unsupported("a body has a disjunction (;) or a variable as a goal")
             if isinstance(g, Not):
                 inner = g.child
                 if isinstance(inner, (And, Or, Not, Var)) or inner.probability is not None:
-                    raise Unsupported("negation of a compound goal")
+                    raise Unsupported("it negates a conjunction or disjunction")
                 sig = (inner.functor, len(inner.args))
                 if self._builtin(sig):
-                    raise Unsupported("negation of a builtin")
+                    raise Unsupported("it negates a builtin")
                 goals.append(("not", sig, tuple(self._term(a, names) for a in inner.args)))
                 continue
             if g.probability is not None:
-                raise Unsupported("probability in a body")
+                raise Unsupported("a body has a probability")
             name, args = _unquote(g.functor), g.args
             if len(args) == 2 and name in _COMPARISONS:
                 goals.append(("cmp", _COMPARISONS[name], self._term(args[0], names), self._term(args[1], names)))
@@ -253,7 +253,7 @@ class Program:
             else:
                 sig = (g.functor, len(args))
                 if self._builtin(sig):
-                    raise Unsupported(f"builtin {name}/{len(args)}")
+                    raise Unsupported(f"it calls the builtin {name}/{len(args)}")
                 goals.append(("call", sig, tuple(self._term(a, names) for a in args)))
         return tuple(goals)
 
@@ -297,7 +297,7 @@ class Program:
         except RecursionError:
             raise Unsupported("recursion too deep") from None
         except (TypeError, ValueError, ArithmeticError, OverflowError):
-            raise Unsupported("an error ProbLog reports") from None
+            raise Unsupported("a query raises an error") from None
         if any(lit != 0 for _, lit in table):
             raise Unsupported("a probabilistic predicate")
         return [a for a, _ in table]
@@ -310,7 +310,7 @@ class Program:
         except RecursionError:
             raise Unsupported("recursion too deep") from None
         except (TypeError, ValueError, ArithmeticError, OverflowError):
-            raise Unsupported("an error ProbLog reports") from None
+            raise Unsupported("a query raises an error") from None
         return q.formula.ground(lit)
 
 

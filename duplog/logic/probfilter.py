@@ -7,7 +7,8 @@ facts in which they differ; and the probability of the whole interpretation
 (the product over the queries).  Comments keep the output a valid fact text
 for str, form and dvis.  K is at most MAX_EXPLAIN (each alternative is one
 more solver run per query).  Step IV's 2x2 blocks that the best assembly
-leaves out as noise are said in a note (for standard error).
+leaves out as noise are said in a note (for standard error), and so is a KB or
+query that duplog.logic.grounder leaves to ProbLog's grounder.
 """
 
 import re
@@ -95,4 +96,7 @@ def answer(kb_path, queries, domain=None, explain=0, notes=None):
         if left and notes is not None:
             notes.append(f"{len(left)} of {len(set(blocks))} 2x2 blocks left out as noise (no block of the "
                          f"assembly can hold them): " + " ".join(f"d22({x},{z},{y},{c})." for x, z, y, c in left))
+    if kb.uncovered and kb.problog_groundings and notes is not None:
+        notes.append(f"{kb.problog_groundings} of {kb.groundings} queries grounded by "
+                     f"ProbLog's grounder, about 14x slower, because {kb.uncovered} (README: The grounder)")
     return ("\n".join(lines) + "\n" if lines else "") + format_facts(result)
