@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/scan.py              # about 3 to 5 minutes
     .venv/bin/python bench/scan.py --runs 3     # fewer rounds
+    .venv/bin/python bench/scan.py --demo       # only tools/scan --demo (about a minute)
 
 Two --replay directories are written with the simulator (default preset,
 seed 0): a nine-block assembly of set D (duplog.evaluation.generate(9,
@@ -23,7 +24,9 @@ variants so that all of them see the same machine load:
 
 `tools/scan --demo` (which simulates its views) runs in the same rounds: with
 nothing kept, and again with what the first run kept (ground programs and
-the simulated frames, duplog.sim.kept); also DIR's with ``--before``.
+the simulated frames, duplog.sim.kept); also DIR's with ``--before``.  With
+``--demo`` only these run (no recordings are written).  The load average is
+printed at the start, the end and per round (its range).
 
 Modules are compiled once into a temporary bytecode cache, as setup.sh
 compiles them for an installed DupLog (this machine sets
@@ -104,6 +107,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=7, help="rounds (default 7; medians are quoted)")
     ap.add_argument("--others", type=int, default=12, help="other assemblies scanned into the store first (12)")
     ap.add_argument("--before", metavar="DIR", help="also time this checkout's tools/scan in the same rounds")
+    ap.add_argument("--demo", action="store_true", help="only tools/scan --demo (no recordings)")
     a = ap.parse_args(argv)
     before_env = {}
     if a.before:
@@ -118,8 +122,11 @@ def main(argv=None):
     try:
         print(f"load average at the start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs, shared)")
         t = time.perf_counter()
-        dirs, other_store = write_scenes(work, a.others)
-        print(f"recordings and {a.others} other scans written in {time.perf_counter() - t:.0f} s")
+        if a.demo:
+            dirs, other_store = {}, None
+        else:
+            dirs, other_store = write_scenes(work, a.others)
+            print(f"recordings and {a.others} other scans written in {time.perf_counter() - t:.0f} s")
         run([tool("datalab"), "-c", os.path.join(ROOT, "setup.sh")], base_env)
         variants = ["before", "first scan", "other scans kept", "again"]
         if a.before:
@@ -129,7 +136,9 @@ def main(argv=None):
         times = {(s, v): [] for s in dirs for v in variants}
         times.update({("demo run", v): [] for v in demo_variants})
         answers = {}
+        loads = []
         for r in range(a.runs + 1):                     # round 0 compiles the modules, not timed
+            loads.append(os.getloadavg()[0])
             for scene, d in dirs.items():
                 again_store = os.path.join(work, f"store_again_{scene[:4]}")
                 for v in variants:
@@ -158,7 +167,9 @@ def main(argv=None):
                 wall, cpu, _ = run(argv, env)
                 if r > 0:
                     times[("demo run", v)].append((wall, cpu))
-        print(f"\ntools/scan --replay DIR, fresh processes, medians of {a.runs} rounds (wall s, CPU s):")
+        print(f"\n{'tools/scan --demo' if a.demo else 'tools/scan --replay DIR'}, fresh processes, "
+              f"medians of {a.runs} rounds (wall s, CPU s); "
+              f"load average {min(loads[1:]):.1f} to {max(loads[1:]):.1f} at the rounds' starts:")
         for scene in list(dirs) + ["demo run"]:
             vs = demo_variants if scene == "demo run" else variants
             base = statistics.median(w for w, _ in times[(scene, vs[0])])
@@ -171,6 +182,9 @@ def main(argv=None):
             if scene in answers:
                 print(f"  {scene:12s} same assembly printed by every variant and round: {len(answers[scene]) == 1}")
         print("  (tools/scan --demo: the demo scan; 'run before': the store and the frames its first run kept)")
+        if a.demo:
+            print(f"load average at the end: {os.getloadavg()[0]:.1f}")
+            return
         env = dict(base_env, DUPLOG_CACHE=os.path.join(work, "store_again_nine"))
         imp = subprocess.run([PYTHON, "-X", "importtime", tool("scan"), "--replay", dirs["nine blocks"]],
                              capture_output=True, text=True, env=env, timeout=600).stderr

@@ -459,3 +459,17 @@ def test_one_shot_frames_are_kept_privately_and_read_for_exactly_what_renders_th
     assert any(n.endswith("camera.py") for n in names) and any(n.endswith(".ply") for n in names)
     monkeypatch.setenv("DUPLOG_CACHE", "off")
     assert shot()[1]
+
+
+def test_one_shot_sources_of_one_assembly_share_a_simulator_and_render_the_same_frames(tmp_path, monkeypatch):
+    from duplog.sim.source import one_shot_simulator
+    monkeypatch.setenv("DUPLOG_CACHE", str(tmp_path / "cache"))
+    source = "sim:demo;seed=11"
+    sims, frames = [], []
+    for view in "lr":
+        src = SimSource.from_spec(source, view=view, fps=1000, keep=True)
+        frames.append(src.frame())
+        sims.append(src._simulator)
+    assert sims[0] is sims[1] is one_shot_simulator(src.blocks, src.options)   # one scene for both
+    fresh = Simulator(src.blocks, src.options).render("r", 0, variant=0)
+    assert np.array_equal(frames[1].depth, fresh.depth) and np.array_equal(frames[1].rgb, fresh.rgb)

@@ -70,6 +70,24 @@ def read_spec(source, options=None):
     return load_assembly(spec), parse_options(fields, options)
 
 
+_ONE_SHOT = {}
+
+
+def one_shot_simulator(blocks, options):
+    """The Simulator of (blocks, options) that this process's one-shot sources share.
+
+    A scan's four captures then build one scene and its caches, not four (the
+    frames are the same: a Simulator's frames do not depend on what it rendered
+    before).  Only the last assembly's is held.
+    """
+    key = (tuple(blocks), options)
+    sim = _ONE_SHOT.get(key)
+    if sim is None:
+        _ONE_SHOT.clear()
+        sim = _ONE_SHOT[key] = Simulator(key[0], options)
+    return sim
+
+
 def _stamp(path):
     """What tells a changed file: (mtime ns, size, inode), or None when it cannot be read."""
     try:
@@ -113,9 +131,10 @@ class SimSource:
 
     @property
     def simulator(self):
-        """The Simulator of the current assembly (built on first use when frames are kept)."""
+        """The Simulator of the current assembly (built on first use when frames are kept, and
+        shared with the process's next one-shot source of the same assembly and options)."""
         if self._simulator is None:
-            self._simulator = Simulator(self.blocks, self.options)
+            self._simulator = one_shot_simulator(self.blocks, self.options)
         return self._simulator
 
     @classmethod
