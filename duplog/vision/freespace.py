@@ -14,8 +14,9 @@ each view's camera centre and its points pass through the same affine map
 (T, R, K, C_i and the view's refinement), so a ray stays a straight segment
 and the bins are cubes of 15.85 mm.  Every point of a percept counts, the
 table's and the grid surface's included (most rays that cross empty bins
-beside an assembly end there).  Along each ray the bins are visited exactly
-(the ray's crossings of the bin planes); a ray passes a bin when it runs at
+beside an assembly end there).  Along each ray the bins are visited exactly,
+in order (the ray's crossings of the bin planes; all the views' rays at once,
+as Amanatides and Woo's grid traversal); a ray passes a bin when it runs at
 least MIN_CHORD inside it, and its last MARGIN before the surface does not
 count (depth noise, and the push of 4.1.2 that moves faces 3.7 mm into their
 block's bins).
@@ -155,108 +156,270 @@ def free_space(percepts, capture, octree=None, corrections=None, rows=None, cach
         top = max((p.top for p in parts.values()), default=-1)
         rows = max(top + 1 + ROWS_ABOVE, 1)
     shape = (2 * n, 2 * n, rows)
+    stale = [p for p in parts.values() if p.rows < rows]
+    for p, traced in zip(stale, _passes([p.origin for p in stale], [p.ends for p in stale], size, n, rows)):
+        p.rows, p.passes = rows, traced
     passes = np.zeros((max(len(parts), 1),) + shape, np.int64)
     hits = np.zeros(shape, np.int64)
     for i, p in enumerate(parts.values()):
-        view_passes, view_hits = p.counts(rows)
-        passes[i] = view_passes
-        hits += view_hits
+        passes[i] = p.passes[:, :, :rows]
+        hits += p.hits(rows)
     return FreeSpace(n, passes, hits)
 
 
 def _rays(xyz, rgb, capture, view, fx):
-    """(camera centre (3,), ray ends (m, 3)) of a view's percept in octree coordinates, float64."""
+    """(camera centre (3,) float64, ray ends (m, 3) float32) of a view's percept, octree coordinates."""
     q, _ = level(xyz, rgb, capture, drop_below=False)
-    ends = finish(q, capture, view, fx.turn, (fx.sx, fx.sz)).astype(np.float64)
+    ends = finish(q, capture, view, fx.turn, (fx.sx, fx.sz))
     o, _ = level(np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8), capture, drop_below=False)
     origin = finish(o, capture, view, fx.turn, (fx.sx, fx.sz)).astype(np.float64)[0]
     return origin, ends
 
 
 class _ViewRays:
-    """One view's rays, and its passes and hits per bin for the most rows asked so far.
+    """One view's rays, its points over G's bins, and its passes for the most rows traced so far.
 
-    The bins of a row do not depend on how many rows are looked at (a ray's
-    pieces are cut at the bin planes, the box's top among them), so the
-    counts for fewer rows are the first rows of those for more.
+    The passes of a row do not depend on how many rows are traced (a ray's
+    pieces end at the bin planes, the box's top among them), so those for
+    fewer rows are the first rows of those for more.
     """
 
     def __init__(self, xyz, key, origin, ends, size, n):
         self.xyz, self.key = xyz, key
-        self.origin, self.ends, self.size, self.n = origin, ends, size, n
-        self.cells = _bin_index(ends, size)
-        c = self.cells
-        inside = c[:, 2][(np.abs(c[:, 0] + 0.5) < n) & (np.abs(c[:, 1] + 0.5) < n) & (c[:, 2] >= 0)]
-        self.top = int(inside.max()) if len(inside) else -1
-        self._rows, self._passes, self._hits = 0, None, None
+        self.origin, self.ends, self.n = origin, ends, n
+        # The points over G's footprint (x, z in -n..n-1, y >= 0): a float32
+        # pass with 1 mm to spare, then the bins in float64.
+        e = ends
+        rim = np.array([n * size[0] + 1.0, n * size[2] + 1.0], np.float32)
+        near = (np.abs(e[:, 0]) < rim[0]) & (np.abs(e[:, 2]) < rim[1]) & (e[:, 1] > -1.0)
+        c = np.floor(e[near].astype(np.float64) / size).astype(np.int64)
+        inside = (c[:, 0] >= -n) & (c[:, 0] < n) & (c[:, 2] >= -n) & (c[:, 2] < n) & (c[:, 1] >= 0)
+        c = c[inside]
+        self._column = (c[:, 0] + n) * (2 * n) + c[:, 2] + n
+        self._row = c[:, 1]
+        self.top = int(self._row.max()) if len(self._row) else -1
+        self.rows, self.passes = 0, None
 
-    def counts(self, rows):
-        """(passes, hits): (2n, 2n, rows) int64 arrays of this view."""
-        if rows > self._rows:
-            n, size = self.n, self.size
-            shape = (2 * n, 2 * n, rows)
-            lo = np.array([-n * size[0], 0.0, -n * size[2]])
-            hi = np.array([n * size[0], rows * size[1], n * size[2]])
-            self._passes = _count(_passed(self.origin, self.ends, size, lo, hi), n, shape)
-            self._hits = _count(self.cells, n, shape)
-            self._rows = rows
-        return self._passes[:, :, :rows], self._hits[:, :, :rows]
-
-
-def _count(cells, n, shape):
-    """How many of the rows (x, z, y) fall in each bin of the (2n, 2n, rows) arrays."""
-    inside = np.all((cells >= (-n, -n, 0)) & (cells < (n, n, shape[2])), axis=1)
-    c = cells[inside]
-    flat = ((c[:, 0] + n) * shape[1] + c[:, 1] + n) * shape[2] + c[:, 2]
-    return np.bincount(flat, minlength=shape[0] * shape[1] * shape[2]).reshape(shape)
+    def hits(self, rows):
+        """(2n, 2n, rows) int64: this view's points in each bin."""
+        keep = self._row < rows
+        flat = self._column[keep] * rows + self._row[keep]
+        return np.bincount(flat, minlength=4 * self.n * self.n * rows).reshape(2 * self.n, 2 * self.n, rows)
 
 
-def _bin_index(xyz, size):
-    """(m, 3) octree coordinates -> (m, 3) int64 bins (x, z, y)."""
-    b = np.floor(xyz / size).astype(np.int64)
-    return b[:, [0, 2, 1]]
+def _passes(origins, ends, size, n, rows):
+    """(views, 2n, 2n, rows) int64: the rays of each view that pass each bin (x + n, z + n, y).
 
-
-def _passed(origin, ends, size, lo, hi):
-    """The bins (x, z, y) the rays from ``origin`` to ``ends`` pass (one row per ray and bin).
-
-    A ray's part inside the box [lo, hi] up to MARGIN before its end is cut
-    at the bin planes; each piece lies in one bin, which the ray passes when
-    the piece is at least MIN_CHORD long.
+    ``origins``: a (3,) float64 camera centre per view; ``ends``: its (m, 3)
+    float32 ray ends, octree mm; ``size``: (3,) bin size (x, y, z), mm.  A
+    ray's part inside the box of the bins [lo, hi] up to MARGIN before its
+    end is cut at the bin planes; each piece lies in one bin, which the ray
+    passes when the piece is at least MIN_CHORD long.  The pieces are walked
+    in order, all rays at once, as the grid traversal of Amanatides and Woo
+    ("A fast voxel traversal algorithm for ray tracing", Eurographics 1987):
+    a ray's next crossing is its nearest next plane on the three axes, whose
+    t is computed from the plane's position (never summed), so the pieces
+    are those of the ray's sorted plane crossings.
     """
-    # The slab test axis by axis, keeping only the rays still in the box's slabs
-    # (most rays of a view miss the box); fmin and fmax pass over the NaN of a
-    # ray parallel to a face (0 * inf).
-    d = ends - origin
-    t_in = np.zeros(len(d))
-    t_out = np.ones(len(d))
-    for a in (0, 2, 1):
+    lo = np.array([-n * size[0], 0.0, -n * size[2]])
+    hi = np.array([n * size[0], rows * size[1], n * size[2]])
+    shape = (len(origins), 2 * n, 2 * n, rows)
+    cut = [_clip(o, e, lo, hi) for o, e in zip(origins, ends)]
+    view = np.repeat(np.arange(len(cut)), [len(c[1]) for c in cut])
+    if len(view) == 0:
+        return np.zeros(shape, np.int64)
+    d = np.concatenate([c[0] for c in cut], axis=1)
+    t_in, t_out, length = (np.concatenate([c[i] for c in cut]) for i in (1, 2, 3))
+    walk = _Walk(np.asarray(origins, np.float64), view, d, t_in, t_out, length, size, n, rows)
+    return walk.run().reshape(shape)
+
+
+def _clip(origin, ends, lo, hi):
+    """A view's rays cut to the box [lo, hi] and to MARGIN before their end.
+
+    Returns (d (3, k), t_in, t_out, length) float64 of the k rays left, t
+    along d (0 at the camera, 1 at the ray's end).  The rays whose direction
+    is outside the box's silhouette seen from the camera (most of a view's)
+    are dropped first, with 0.5 mm to spare, in float32.
+    """
+    planes = _silhouette(origin, lo, hi)
+    if planes is None:
+        keep = np.arange(len(ends))
+    else:
+        side, mask, ok = np.empty(len(ends), np.float32), np.ones(len(ends), bool), np.empty(len(ends), bool)
+        for normal, offset in zip(*planes):
+            np.matmul(ends, normal, out=side)
+            mask &= np.greater_equal(side, offset, out=ok)
+        keep = np.flatnonzero(mask)
+    rays = ends.take(keep, axis=0).astype(np.float64)
+    rays -= origin
+    d = rays.T
+    # The slab test (fmin and fmax pass over the NaN of a ray in a face's plane, 0 * inf).
+    k = len(keep)
+    t_in, t_out, inv, t1, t2 = np.zeros(k), np.ones(k), np.empty(k), np.empty(k), np.empty(k)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for a in (0, 2, 1):
+            np.divide(1.0, d[a], out=inv)
+            np.multiply(lo[a] - origin[a], inv, out=t1)
+            np.multiply(hi[a] - origin[a], inv, out=t2)
+            np.fmax(t_in, np.fmin(t1, t2, out=inv), out=t_in)
+            np.fmin(t_out, np.fmax(t1, t2, out=inv), out=t_out)
+        length = np.sqrt(np.einsum("ij,ij->i", rays, rays))
+        np.minimum(t_out, np.subtract(1.0, np.divide(MARGIN, length, out=t1), out=t1), out=t_out)  # where counting ends
+    left = np.flatnonzero(t_out > t_in)
+    return d.take(left, axis=1), t_in.take(left), t_out.take(left), length.take(left)
+
+
+def _silhouette(origin, lo, hi, spare=0.5):
+    """The planes through ``origin`` around the box [lo, hi]: (normals (f, 3) float32, offsets (f,) float32).
+
+    A ray from ``origin`` that meets the box ends at a point p with normals @ p
+    >= offsets (the cone of the box's silhouette, widened by ``spare`` mm);
+    None when ``origin`` is in the box or within ``spare`` of it.
+    """
+    if np.all(origin > lo - spare) and np.all(origin < hi + spare):
+        return None
+    corners = np.array([[(lo, hi)[i >> a & 1][a] for a in range(3)] for i in range(8)]) - origin
+    i, j = np.triu_indices(8, 1)
+    normals = np.cross(corners[i], corners[j])
+    norm = np.linalg.norm(normals, axis=1)
+    normals = normals[norm > 1e-9 * norm.max()] / norm[norm > 1e-9 * norm.max(), None]
+    side = corners @ normals.T
+    normals = np.concatenate([normals[np.all(side >= -1e-9, axis=0)], -normals[np.all(side <= 1e-9, axis=0)]])
+    return normals.astype(np.float32), (normals @ origin - spare).astype(np.float32)
+
+
+class _Walk:
+    """The rays' walk through the bins, plane by plane (see _passes).
+
+    Per axis a ray keeps: ``t``, the t of the next plane it crosses (inf when
+    none); ``at``, that plane's index in the views' table of planes (their
+    positions minus the view's camera's, -inf and inf past the ends, so that
+    t there is inf ahead and -inf behind); ``step`` (+1, -1, 0).  ``flat`` is
+    the index of the ray's bin in the (views, 2n, 2n, rows) counts.  The rays
+    are sorted by how many pieces they have (1 + the bins between the one
+    entered and the one left, estimated), so that the rays still walking at
+    a step are the first ones: each step works on a prefix of the arrays.
+    """
+
+    def __init__(self, origins, view, d, t_in, t_out, length, size, n, rows):
+        self.planes = (2 * n, rows, 2 * n)                # bins per axis x, y, z
+        self.strides = (2 * n * rows, 1, rows)            # of x, y, z in the counts
+        self.cells = len(origins) * 4 * n * n * rows
+        first = (-n, 0, -n)
+        k = len(view)
+        real, whole = np.empty(k), np.empty(k, np.int64)
+
+        def bin_at(a, oa, t, out):
+            """The bin (0 .. planes - 1) along axis a at t of each ray (rounded as the points' bins)."""
+            np.multiply(d[a], t, out=real)
+            np.add(real, oa, out=real)
+            np.floor(np.divide(real, size[a], out=real), out=real)
+            out[...] = real
+            out -= first[a]
+            return np.clip(out, 0, self.planes[a] - 1, out=out)
+
+        entered, pieces = [], np.ones(k, np.int64)
+        for a in range(3):
+            oa = origins[:, a].take(view)
+            cell = bin_at(a, oa, t_in, np.empty(k, np.int64))
+            entered.append(cell)
+            np.subtract(bin_at(a, oa, t_out, whole), cell, out=whole)
+            pieces += np.abs(whole, out=whole)
+        order = np.argsort(-pieces.astype(np.int16), kind="stable")
+        view, d, t_in = view.take(order), d.take(order, axis=1), t_in.take(order)
+        entered = [c.take(order) for c in entered]
+        self.t_out, self.length, self.start = t_out.take(order), length.take(order), t_in
+        # prefixes[i]: how many rays have more than i pieces
+        self.prefixes = np.cumsum(np.bincount(pieces, minlength=int(pieces.max()) + 1)[::-1])[::-1][1:].tolist()
+        self.flat = view * (self.cells // len(origins))
+        self.t, self.at, self.step, self.inv, self.table = [], [], [], [], []
+        test = np.empty(k, bool)
         with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / d[:, a]
-            t1 = (lo[a] - origin[a]) * inv
-            t2 = (hi[a] - origin[a]) * inv
-        t_in = np.fmax(t_in, np.fmin(t1, t2))
-        t_out = np.fmin(t_out, np.fmax(t1, t2))
-        near = t_out > t_in
-        d, t_in, t_out = d[near], t_in[near], t_out[near]
-    with np.errstate(divide="ignore"):
-        inv = 1.0 / d
-    length = np.sqrt(np.einsum("ij,ij->i", d, d))
-    t_out = np.minimum(t_out, 1.0 - MARGIN / length)   # where counting ends
-    crosses = t_out > t_in
-    d, length, t_in, t_out, inv = d[crosses], length[crosses], t_in[crosses], t_out[crosses], inv[crosses]
-    if len(d) == 0:
-        return np.zeros((0, 3), np.int64)
-    ts = [t_in[:, None], t_out[:, None]]
-    for a in range(3):
-        planes = lo[a] + size[a] * np.arange(1, int(round((hi[a] - lo[a]) / size[a])))
-        with np.errstate(invalid="ignore"):
-            t = (planes[None, :] - origin[a]) * inv[:, a:a + 1]
-        ts.append(np.where((t > t_in[:, None]) & (t < t_out[:, None]), t, np.inf))
-    t = np.sort(np.concatenate(ts, axis=1), axis=1)
-    start, end = t[:, :-1], t[:, 1:]
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(end) & ((end - start) * length[:, None] >= MIN_CHORD)
-    ray, piece = np.nonzero(ok)
-    mid = origin + d[ray] * ((start[ray, piece] + end[ray, piece]) / 2)[:, None]
-    return _bin_index(mid, size)
+            for a in range(3):
+                m = self.planes[a]
+                w = m + 2
+                table = np.empty((len(origins), w))
+                table[:, :m + 1] = (first[a] * size[a] + size[a] * np.arange(m + 1)) - origins[:, a:a + 1]
+                table[:, 0], table[:, m], table[:, m + 1] = -np.inf, np.inf, 1.0
+                table = table.ravel()
+                step = np.sign(d[a]).astype(np.int8)
+                moving = step != 0
+                inv = np.divide(1.0, d[a])
+                cell = entered[a]
+                at = np.multiply(view, w)
+                at += cell
+                at += step > 0
+                still = np.flatnonzero(~moving)            # parallel to the planes: t = 1.0 * inf
+                inv[still] = np.inf
+                at[still] = view[still] * w + m + 1
+                # Entered a bin too far or not far enough by rounding: a plane
+                # behind t_in is crossed, one at it or before is not (as sorted).
+                np.subtract(at, step, out=whole)
+                np.take(table, whole, out=real, mode="clip")
+                real *= inv
+                back = np.flatnonzero(np.greater(real, t_in, out=test) & moving)
+                at[back] -= step[back]
+                cell[back] -= step[back]
+                np.take(table, at, out=real, mode="clip")
+                real *= inv
+                ahead = np.flatnonzero(np.less_equal(real, t_in, out=test) & moving)
+                at[ahead] += step[ahead]
+                cell[ahead] += step[ahead]
+                cell *= self.strides[a]
+                self.flat += cell
+                t = np.take(table, at, mode="clip")
+                t *= inv
+                self.t.append(t)
+                self.at.append(at)
+                self.step.append(step)
+                self.inv.append(inv)
+                self.table.append(table)
+        self.end, self.chord, self.hit, self.move = real, np.empty(k), test, whole
+        self.passed = np.empty(k, np.int64)
+
+    def run(self):
+        """The rays through each bin: (views * 2n * 2n * rows,) int64."""
+        counts = np.zeros(self.cells, np.int64)
+        for k in self.prefixes:
+            self._step(k, counts)
+        while True:                      # a ray the estimate left a piece short (rounding)
+            going = np.flatnonzero(self.start < self.t_out)
+            if len(going) == 0:
+                return counts
+            self._keep(going)
+            self._step(len(going), counts)
+
+    def _step(self, k, counts):
+        """The next piece of the first k rays: counted when MIN_CHORD long, then its end plane crossed."""
+        t = [x[:k] for x in self.t]
+        start, end, chord, hit, move, flat = (x[:k] for x in (self.start, self.end, self.chord, self.hit,
+                                                               self.move, self.flat))
+        np.minimum(t[0], t[1], out=end)
+        np.minimum(end, t[2], out=end)
+        np.minimum(end, self.t_out[:k], out=end)
+        np.subtract(end, start, out=chord)
+        chord *= self.length[:k]
+        np.greater_equal(chord, MIN_CHORD, out=hit)
+        passed = self.passed[:np.count_nonzero(hit)]
+        np.compress(hit, flat, out=passed)
+        counts += np.bincount(passed, minlength=self.cells)
+        for a in range(3):
+            # Every axis whose plane is at the piece's end is crossed (a ray
+            # through an edge: the piece between is empty, so not counted).
+            at = self.at[a][:k]
+            np.equal(t[a], end, out=hit)
+            np.multiply(self.step[a][:k], hit, out=move)
+            at += move
+            move *= self.strides[a]
+            flat += move
+            np.take(self.table[a], at, out=t[a], mode="clip")
+            t[a] *= self.inv[a][:k]
+        start[...] = end
+
+    def _keep(self, rays):
+        """Only these rays (indices) go on walking."""
+        for name in ("t", "at", "step", "inv"):
+            setattr(self, name, [x.take(rays) for x in getattr(self, name)])
+        for name in ("flat", "t_out", "length", "start"):
+            setattr(self, name, getattr(self, name).take(rays))
