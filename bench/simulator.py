@@ -4,9 +4,10 @@
 
 Measures, as medians over ``--repeat`` runs:
 
-* baseline: a bare open3d ray cast of the same scene (the bricks placed for
-  each view, the plate and table as triangles) with one ray per depth pixel,
-  four views: what any ray-cast renderer pays at the least;
+* baseline: a bare Embree ray cast (embreex, as the simulator casts) of the
+  same scene (the bricks placed for each view, the plate and table as
+  triangles) with one ray per depth pixel, four views, distances only: what
+  any ray-cast renderer pays at the least;
 * the simulator: Simulator.scan() (four views of depth and RGB: the Kinect's
   disparity noise, quantisation, projector shadows, RGB camera, shading and
   cast shadows) for the presets clean, default and hard;
@@ -49,36 +50,36 @@ def median_time(fn, repeat):
 
 
 def bare_scenes(sim):
-    """One open3d scene per view: bricks in world coordinates, plate and table as triangles."""
-    import open3d as o3d
+    """One Embree scene per view: bricks in world coordinates, plate and table as triangles."""
+    from embreex.mesh_construction import TriangleMesh
+    from embreex.rtcore_scene import EmbreeScene
     scenes = []
     h, t = PLATE_HALF, PLATE_THICKNESS
     tx, tz = TABLE_HALF
     plate_v = np.array([[-h, 0, -h], [h, 0, -h], [h, 0, h], [-h, 0, h]], np.float32)
     table_v = np.array([[-tx, -t, -tz], [tx, -t, -tz], [tx, -t, tz], [-tx, -t, tz]], np.float32)
-    quad = np.array([[0, 2, 1], [0, 3, 2]], np.uint32)
+    quad = np.array([[0, 2, 1], [0, 3, 2]], np.int32)
     for view in VIEWS:
         M, m = sim.assembly_transform(view)
-        scene = o3d.t.geometry.RaycastingScene()
+        scene = EmbreeScene(robust=True)
         for b in sim.blocks:
             v = (block_vertices(b) @ M.T + m).astype(np.float32)
-            scene.add_triangles(o3d.core.Tensor(v), o3d.core.Tensor(brick_mesh(b.kind)[1]))
-        scene.add_triangles(o3d.core.Tensor(plate_v), o3d.core.Tensor(quad))
-        scene.add_triangles(o3d.core.Tensor(table_v), o3d.core.Tensor(quad))
+            TriangleMesh(scene, v, brick_mesh(b.kind)[1].astype(np.int32))
+        TriangleMesh(scene, plate_v, quad)
+        TriangleMesh(scene, table_v, quad)
         scenes.append(scene)
     return scenes
 
 
 def depth_rays(sim):
-    """(480, 640, 6) float32 rays of the depth camera in world coordinates."""
+    """(480 * 640, 3) float32 origins and directions of the depth camera's rays, world coordinates."""
     R = sim.pose.rotation().astype(np.float32)
     d = np.empty((camera.HEIGHT, camera.WIDTH, 3), np.float32)
     d[..., :2] = camera.pixel_rays(camera.DEPTH)
     d[..., 2] = 1.0
-    rays = np.empty((camera.HEIGHT, camera.WIDTH, 6), np.float32)
-    rays[..., :3] = np.asarray(sim.pose.position, np.float32)
-    rays[..., 3:] = d @ R.T
-    return rays
+    d = np.ascontiguousarray((d @ R.T).reshape(-1, 3), np.float32)
+    o = np.ascontiguousarray(np.broadcast_to(np.asarray(sim.pose.position, np.float32), d.shape))
+    return o, d
 
 
 def main():
@@ -86,19 +87,17 @@ def main():
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
-    import open3d as o3d
-
     blocks = generate(9, seed=args.seed)
     print(f"assembly: {' '.join(b.fact() for b in blocks)}")
     sim = Simulator(blocks, SimOptions(seed=args.seed))
     sim.scan()                                   # warm up (imports, caches)
 
     scenes = bare_scenes(sim)
-    rays = o3d.core.Tensor(depth_rays(sim))
+    origins, dirs = depth_rays(sim)
 
     def bare():
         for s in scenes:
-            s.cast_rays(rays)["t_hit"].numpy()
+            s.run(origins, dirs, query="DISTANCE")
 
     base = median_time(bare, args.repeat)
     base_cpu = CPU[bare]

@@ -8,7 +8,8 @@ import pytest
 from duplog.errors import DuplogError, FileFormatError, ValidationError
 from duplog.kinect import camera
 from duplog.kinect.camera import NO_DATA, frame_points, raw_to_mm
-from duplog.sim.scene import AssemblyScene, PLATE_HALF
+from duplog.bricks import block_vertices, brick_mesh
+from duplog.sim.scene import MAT_NONE, AssemblyScene, PLATE_HALF, _Scene
 from duplog.sim import (CameraPose, SimOptions, SimSource, Simulator,
                         simulate_calibration, simulate_scan, simulate_view)
 from duplog.representation import Block
@@ -37,11 +38,96 @@ def model_points(sim, frame, view):
     return (w - m) @ M, rgb
 
 
+def open3d_bricks(blocks):
+    """open3d's RaycastingScene of the brick meshes (model mm): an oracle beside the simulator's."""
+    import open3d as o3d
+    scene = o3d.t.geometry.RaycastingScene()
+    for b in blocks:
+        scene.add_triangles(o3d.core.Tensor(block_vertices(b).astype(np.float32)),
+                            o3d.core.Tensor(brick_mesh(b.kind)[1].astype(np.uint32)))
+    return scene
+
+
 def distance_to_bricks(blocks, pts):
     """(n,) distance (mm) of model points to the brick meshes."""
     import open3d as o3d
-    scene = AssemblyScene(blocks).scene
-    return scene.compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy()
+    return open3d_bricks(blocks).compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy()
+
+
+# --- ray casting ------------------------------------------------------------
+
+def square(z, x0, x1, half_y=1.0):
+    """A square in the plane z (x0 <= x <= x1, |y| <= half_y) as two triangles."""
+    v = np.array([[x0, -half_y, z], [x1, -half_y, z], [x1, half_y, z], [x0, half_y, z]], np.float32)
+    return v, np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def test_scene_casts_first_hits_misses_and_occlusion():
+    scene = _Scene()
+    scene.add(*square(10.0, -1.0, 1.0), material=7)
+    scene.add(*square(20.0, -5.0, 5.0, half_y=5.0), material=3)
+    dirs = np.array([[[0, 0, 1], [0, 0, 2], [0.3, 0, 1]],
+                     [[0.2, 0, 1], [0, 0, -1], [0, 0.05, 1]]], np.float32)
+    h = scene.cast(np.zeros(3, np.float32), dirs)            # one origin for all rays
+    assert h.t.shape == (2, 3) and h.material.shape == (2, 3) and h.normal.shape == (2, 3, 3)
+    np.testing.assert_allclose(h.t, [[10, 5, np.inf], [20, np.inf, 10]], rtol=1e-6)  # units of |d|
+    assert h.material.tolist() == [[7, 7, MAT_NONE], [3, MAT_NONE, 7]]
+    hit = np.isfinite(h.t)
+    np.testing.assert_allclose(np.abs(h.normal[hit]), [[0, 0, 1]] * hit.sum(), atol=1e-7)
+    assert not h.normal[~hit].any()
+    flat = dirs.reshape(-1, 3)
+    origins = np.zeros_like(flat)
+    assert scene.occluded(origins, flat, 9.9).tolist() == [False, True, False, False, False, False]
+    assert scene.occluded(origins, flat, 10.1).tolist() == [True, True, False, False, False, True]
+    assert scene.occluded(origins, flat, np.inf).tolist() == [True, True, False, True, False, True]
+    # a mesh added after a cast is there for the next one
+    d = np.array([[0.6, 0, 1]], np.float32)
+    assert np.isinf(scene.cast(np.zeros(3, np.float32), d).t[0])
+    scene.add(*square(5.0, 1.5, 4.5), material=11)
+    h = scene.cast(np.zeros(3, np.float32), d)
+    assert h.material[0] == 11 and h.t[0] == pytest.approx(5.0)
+
+
+def test_empty_scene_hits_nothing():
+    scene = _Scene()
+    h = scene.cast(np.zeros(3, np.float32), np.ones((4, 5, 3), np.float32))
+    assert np.isinf(h.t).all() and (h.material == MAT_NONE).all() and not h.normal.any()
+    assert scene.occluded(np.zeros((4, 3), np.float32), np.ones((4, 3), np.float32), np.inf).tolist() \
+        == [False] * 4
+
+
+def test_assembly_scene_hits_agree_with_open3d():
+    """The bricks' first hits as open3d's ray casting finds them (t to float32 rounding)."""
+    import open3d as o3d
+    blocks = [Block("d22", -1, -1, 0, "r"), Block("d24", 1, -1, 0, "y"), Block("d42", -1, 1, 1, "b")]
+    rng = np.random.default_rng(3)
+    n = 20000
+    origin = np.array([30.0, 250.0, -500.0], np.float32)
+    dirs = (np.array([0.0, -0.45, 1.0]) + rng.normal(0.0, 0.08, (n, 3))).astype(np.float32)
+    h = AssemblyScene(blocks).cast(origin, dirs)
+    rays = np.concatenate([np.broadcast_to(origin, dirs.shape), dirs], axis=1)
+    ref = open3d_bricks(blocks).cast_rays(o3d.core.Tensor(rays))
+    t = ref["t_hit"].numpy()
+    hit = np.isfinite(t)
+    assert 0.1 < hit.mean() < 0.9                             # hits and misses both
+    assert np.array_equal(np.isfinite(h.t), hit)
+    np.testing.assert_allclose(h.t[hit], t[hit], rtol=1e-6)
+    assert np.array_equal(h.material[hit], ref["geometry_ids"].numpy()[hit].astype(np.int32))
+    np.testing.assert_allclose(h.normal[hit], ref["primitive_normals"].numpy()[hit], atol=1e-6)
+
+
+def test_simulator_does_not_import_open3d():
+    """Rendering a view casts rays with embreex; open3d (a 0.3 s import) stays out."""
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "from duplog.sim import Simulator, SimOptions\n"
+            "from duplog.representation import Block\n"
+            "f = Simulator([Block('d22', -1, -1, 0, 'r')], SimOptions()).render('f')\n"
+            "print(int((f.depth < 2047).sum()), 'embreex' in sys.modules, 'open3d' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    pixels, embreex, open3d = out.stdout.split()
+    assert int(pixels) > 100000 and embreex == "True" and open3d == "False"
 
 
 # --- depth ------------------------------------------------------------------

@@ -4,7 +4,7 @@ A rendered Frame is a function of the assembly, the SimOptions, the view,
 the frame number, the placement and the ray-jitter variant, and of the code
 that renders it: the simulator's modules (every ``duplog/sim/*.py``, so a
 change of its light or noise counts), the DupLog modules they use, the
-LDraw meshes, and the versions of numpy and open3d (which casts the rays).
+LDraw meshes, and the versions of numpy and embreex (which casts the rays).
 The key of a kept frame is a digest of all of these, so a frame is only
 ever read for exactly what would render it again.
 
@@ -64,7 +64,7 @@ def package_versions(*dists):
 @functools.lru_cache(maxsize=1)
 def code_digest():
     """A digest of the code and data a frame is rendered with (see the module docstring)."""
-    return digest_files(code_files(), FORMAT, package_versions("numpy", "open3d-cpu", "open3d"))
+    return digest_files(code_files(), FORMAT, package_versions("numpy", "embreex"))
 
 
 def frame_key(blocks, options, view, number, placement=True, variant=None):
@@ -79,7 +79,7 @@ def render(blocks, options, view, number=0, placement=True, variant=None, simula
 
     ``simulator``: a callable returning the Simulator of (blocks, options) to
     render with when the frame is not kept (default: a new one), so that a
-    frame that is kept costs no scene (nor open3d's import).
+    frame that is kept costs no scene (nor embreex's import).
     """
     d = kept_directory("frames")
     key = frame_key(blocks, options, view, number, placement, variant)

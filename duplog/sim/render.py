@@ -13,8 +13,8 @@ misplacement per view (the user turns the assembly by hand).
 The Kinect model (duplog.kinect.camera for intrinsics and the disparity fit):
 
 * depth: one ray per depth pixel (with sub-pixel jitter: lateral noise),
-  first hit by open3d ray casting; camera z -> raw 11-bit disparity through
-  Burrus's fit, with Gaussian noise added in disparity and rounded
+  first hit by Embree ray casting (duplog.sim.scene); camera z -> raw 11-bit
+  disparity through Burrus's fit, with Gaussian noise added in disparity and rounded
   (quantisation); neighbouring pixels share their error (the Kinect matches
   its dot pattern in windows of about 9 x 9 pixels: options.noise_patch).
   The noise's standard deviation in depth is Nguyen, Izadi & Lovell's (2012)

@@ -1,14 +1,16 @@
 """The simulator's triangle scenes: Duplo bricks of an assembly, the grid surface, the table.
 
-Two open3d ``RaycastingScene`` objects make up what a simulated Kinect sees:
+Two scenes make up what a simulated Kinect sees:
 
 * :class:`AssemblyScene`: the bricks of an assembly representation in model
   coordinates (mm; origin the centre of the grid surface's top, y up), built
-  once per assembly.  The simulator moves the rays, not the bricks, for each
-  view (turn of the assembly and its misplacement).
+  once per assembly and ray cast by Intel Embree (the ``embreex`` bindings,
+  one ray at a time on the calling thread).  The simulator moves the rays,
+  not the bricks, for each view (turn of the assembly and its misplacement).
 * :class:`EnvironmentScene`: the grid surface (a thin plate whose top is
-  y = 0) and the table around it, fixed in world coordinates.  Both are
-  square and centred, so they look the same from every capture orientation.
+  y = 0) and the table around it, fixed in world coordinates and met
+  analytically.  Both are square and centred, so they look the same from
+  every capture orientation.
 
 Bricks are the real LDraw meshes (duplog.bricks: parts 3437 and 3011,
 studs included, CC BY 4.0) scaled from LDraw's 32 mm to Duplo's 31.7 mm per two
@@ -17,7 +19,6 @@ studs along x and z (2 * grid.DX); heights are already true (19.2 mm, studs to
 y occupies ``[x DX, (x + w) DX] x [2 y DY, 2 y DY + 19.2] x [z DZ, (z + d) DZ]``.
 """
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,20 +33,11 @@ PLATE_HALF = (N + 1) * DX   # mm, half the plate's side
 TABLE_HALF = (700.0, 700.0)  # mm, half the table's size along x and z (the Kinect's box on it)
 GRID_LINE_WIDTH = 0.8       # mm, printed bin lines on the plate
 
-# Threads open3d casts rays with (0: all cores).  Set DUPLOG_SIM_THREADS=1 where
-# several processes share the cores (their idle workers spin and cost CPU).
-NTHREADS = int(os.environ.get("DUPLOG_SIM_THREADS", "0") or 0)
-
 # Material ids of the environment (the blocks' materials are their index).
 MAT_TABLE = -1
 MAT_PLATE = -2
 MAT_LINE = -3
 MAT_NONE = -4
-
-
-def _tensor(a):
-    import open3d as o3d
-    return o3d.core.Tensor(np.ascontiguousarray(a))
 
 
 @dataclass
@@ -63,51 +55,63 @@ class Hits:
 
 
 class _Scene:
-    """An open3d RaycastingScene with one material per geometry."""
+    """An Embree scene (embreex) of triangle meshes, one material per mesh."""
 
     def __init__(self):
-        import open3d as o3d
-        self._o3d = o3d
-        self.scene = o3d.t.geometry.RaycastingScene()
+        from embreex.rtcore_scene import EmbreeScene
+        # robust: rays meet the shared edge of two triangles (none slips through)
+        self.scene = EmbreeScene(robust=True)
         self._materials = []
 
     def add(self, vertices, triangles, material):
-        gid = self.scene.add_triangles(_tensor(np.asarray(vertices, np.float32)),
-                                       _tensor(np.asarray(triangles, np.uint32)))
-        assert gid == len(self._materials)
+        """Add a mesh: (v, 3) vertices (mm), (t, 3) vertex indices, its material (int)."""
+        from embreex.mesh_construction import TriangleMesh
+        # Embree numbers a scene's meshes 0, 1, ... as they are attached: the
+        # geometry id of a hit is the index into _materials.
+        TriangleMesh(self.scene, np.ascontiguousarray(vertices, np.float32),
+                     np.ascontiguousarray(triangles, np.int32))
         self._materials.append(material)
+        self.scene.is_committed = 0          # (re)built at the next cast
 
     @property
     def empty(self):
         return not self._materials
 
+    def _rays(self, origins, directions):
+        """(n, 3) float32 origins (broadcast to the directions) and directions, contiguous."""
+        d = np.ascontiguousarray(directions, np.float32).reshape(-1, 3)
+        o = np.broadcast_to(np.asarray(origins, np.float32), directions.shape).reshape(-1, 3)
+        return np.ascontiguousarray(o), d
+
     def cast(self, origins, directions):
-        """First hits of rays (S + (3,) origins and directions, float32) -> Hits."""
+        """First hits of rays (S + (3,) or (3,) origins, S + (3,) directions, float32) -> Hits."""
         shape = directions.shape[:-1]
-        if self.empty:
-            return Hits(np.full(shape, np.inf, np.float32), np.full(shape, MAT_NONE, np.int32),
-                        np.zeros(shape + (3,), np.float32))
-        rays = np.empty(shape + (6,), np.float32)
-        rays[..., :3] = origins
-        rays[..., 3:] = directions
-        ans = self.scene.cast_rays(_tensor(rays), nthreads=NTHREADS)
-        t = ans["t_hit"].numpy()
-        gid = ans["geometry_ids"].numpy()
-        mats = np.append(np.asarray(self._materials, np.int32), MAT_NONE)
-        hit = np.isfinite(t)
-        mat = np.take(mats, np.where(hit, gid, len(self._materials)).astype(np.intp))
-        return Hits(t, mat, ans["primitive_normals"].numpy())
+        t = np.full(shape, np.inf, np.float32)
+        mat = np.full(shape, MAT_NONE, np.int32)
+        normal = np.zeros(shape + (3,), np.float32)
+        if self.empty or t.size == 0:
+            return Hits(t, mat, normal)
+        o, d = self._rays(origins, directions)
+        ans = self.scene.run(o, d, output=True)
+        idx = np.flatnonzero(ans["geomID"] >= 0)
+        t.reshape(-1)[idx] = ans["tfar"][idx]
+        mat.reshape(-1)[idx] = np.take(np.asarray(self._materials, np.int32), ans["geomID"][idx])
+        # Embree's geometric normal is not unit: times 1 / its length
+        ng = np.take(ans["Ng"], idx, axis=0)
+        length = np.sqrt(ng[:, 0] * ng[:, 0] + ng[:, 1] * ng[:, 1] + ng[:, 2] * ng[:, 2])
+        normal.reshape(-1, 3)[idx] = ng * (np.float32(1.0) / length)[:, None]
+        return Hits(t, mat, normal)
 
     def occluded(self, origins, directions, tfar):
-        """(n,) bool: does anything lie on the rays between t = 0 and tfar (units of the direction)?"""
+        """(n,) bool: does anything lie on the rays between t = 0 and tfar (units of the direction)?
+
+        origins (n, 3) or (3,), directions (n, 3); tfar a number (inf: the whole ray).
+        """
         n = len(directions)
         if self.empty or n == 0:
             return np.zeros(n, bool)
-        rays = np.empty((n, 6), np.float32)
-        rays[:, :3] = origins
-        rays[:, 3:] = directions
-        return self.scene.test_occlusions(_tensor(rays), tnear=0.0, tfar=float(tfar),
-                                         nthreads=NTHREADS).numpy()
+        o, d = self._rays(origins, directions)
+        return self.scene.run(o, d, dists=np.full(n, tfar, np.float32), query="OCCLUDED") >= 0
 
 
 class AssemblyScene(_Scene):
