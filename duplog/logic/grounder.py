@@ -108,8 +108,10 @@ class Program:
     ``statements``: ProbLog terms and clauses as ProbLog's parser gives
     them; ``builtins``: the signatures ("name/arity") ProbLog's engine
     implements natively; ``defined(functor, arity)``: whether ProbLog's
-    clause database defines a predicate (its library's predicates).
-    Unsupported if a statement is outside the covered language.
+    clause database has clauses for a predicate the statements do not
+    define (its library's).  Unsupported if a statement is outside the
+    covered language.  A Program holds no ProbLog objects: to_json and
+    from_json keep it between processes.
     """
 
     def __init__(self, statements=(), builtins=(), defined=None):
