@@ -1,6 +1,7 @@
 """Colour calibration: picks learn centre and spread, hold under other light, refuse what is wrong."""
 
 import pytest
+import numpy as np
 
 from duplog.errors import NotInGridError, VisionError
 from duplog.evaluation.score import bin_scores
@@ -10,9 +11,9 @@ from duplog.scan import colour_pick_blocks, simulated_colours
 from duplog.settings import CaptureSettings, OctreeSettings
 from duplog.sim import SimOptions, Simulator
 from duplog.errors import ColourPickError
-from duplog.vision.colorpick import pick_colour
-from duplog.vision.integration import combine
-from duplog.vision.segmentation import segment
+from duplog.vision.colorpick import MAX_SPREAD, families, pick_colour
+from duplog.vision.integration import align, combine
+from duplog.vision.segmentation import SUBS, _cell_bins, cell_index, segment, segment_arrays
 from vision_scans import sim_scan
 
 ASSEMBLY = ("d22(-5,-5,0,b). d22(3,3,0,g). d24(-5,-5,1,y). d42(-5,-5,2,r). d42(-1,0,0,r). "
@@ -132,3 +133,59 @@ def test_colorpick_tool(register, run_tool):
     out = run_tool("colorpick", "f", "o1", "r")
     assert out.returncode == 2 and "calibrate" in out.stderr
     assert register.settings("o1").read() == before
+
+
+def painted(xyz, rgb, cap, a, b):
+    """The percept with its front view's bins painted: half of them colour a, as many b, the rest
+    (one bin if their number is odd, and every point in no bin) grey."""
+    n = len(xyz)
+    tag = np.stack([np.arange(n) >> 16, (np.arange(n) >> 8) & 255, np.arange(n) & 255], 1)
+    p, t = align(xyz, tag.astype(np.uint8), cap, "f")          # which points align keeps
+    kept = (t[:, 0].astype(np.intp) << 16) | (t[:, 1].astype(np.intp) << 8) | t[:, 2]
+    octree = OctreeSettings()
+    keys = segment_arrays(*align(xyz, rgb, cap, "f"), octree).keys
+    at = _cell_bins(cell_index(p, octree) // SUBS, octree)
+    which = [np.flatnonzero((at == k).all(axis=1)) for k in keys.tolist()]
+    half = len(keys) // 2
+    assert half >= 2
+    out = np.full_like(rgb, 128)
+    for i, rows in enumerate(which[:2 * half]):
+        out[kept[rows]] = a if i < half else b
+    return xyz, out
+
+
+# Red bins either side of red's hue.  Pale ones: each is red (chroma just over t_chroma), but
+# the centre, their per-channel median, has less chroma (grey).  Strong ones: the centre is
+# red, their hues spread about 25 degrees.
+PALE = ((90, 60, 66), (102, 78, 60))
+STRONG = ((200, 10, 70), (200, 80, 10))
+
+
+def test_centre_of_another_family_and_wide_spread_refused(register, run_tool):
+    """Both refusals after the bins' families passed: the tool exits 2 in one line, o1 unchanged."""
+    for a, b in (PALE, STRONG):
+        assert families(np.array([a, b], np.uint8)).tolist() == ["r", "r"]
+    centre = np.mean(PALE, axis=0).round().astype(np.uint8)
+    assert families(centre[None])[0] == ""
+    opt = SimOptions.preset("default", seed=3)
+    cap = opt.true_capture_settings()
+    reds = percept(colour_pick_blocks("r"), opt)
+    register.create("f", "pointcloud")
+    register.create("f1", "capture")
+    register.create("o1", "octree")
+    register.settings("f1").write(cap)
+    before = register.settings("o1").read()
+    for colours, why in ((PALE, "is grey, not red"), (STRONG, "hues spread")):
+        register.cloud("f").write(*painted(*reds, cap, *colours))
+        out = run_tool("colorpick", "f", "o1", "r")
+        assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, out.stderr
+        assert why in out.stderr and "--force" in out.stderr, out.stderr
+        assert register.settings("o1").read() == before
+        out = run_tool("colorpick", "f", "o1", "r", "--force")
+        assert out.returncode == 0 and why in out.stderr, out.stderr
+        register.settings("o1").write(before)
+    # Through the library: the numbers behind the two refusals.
+    pale = pick_colour(*painted(*reds, cap, *PALE), cap, code="r", force=True)
+    assert families(np.array([pale.rgb], np.uint8))[0] == "" and pale.bins >= 4
+    strong = pick_colour(*painted(*reds, cap, *STRONG), cap, code="r", force=True)
+    assert families(np.array([strong.rgb], np.uint8))[0] == "r" and strong.spread > MAX_SPREAD
