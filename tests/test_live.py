@@ -425,3 +425,28 @@ def test_live_and_batch_scans_weigh_the_same_evidence(register, run_tool, tmp_pa
         code, stdout, stderr = finish(proc)
     assert code == 0, stderr
     assert s2_of(register) == batch
+
+
+def test_live_without_free_space_groups_the_bins_alone(register, run_tool, tmp_path):
+    """--no-free-space: step III weighs the bins alone, s1 and s2 are what the thesis's grouping of
+    the held bins gives.  The scene's front is one whose grouping the evidence changes: the
+    same run with free space writes another s2 than the bins alone give."""
+    from duplog import logic
+    from duplog.representation import format_facts
+    asm = setup(register, run_tool, tmp_path, EVIDENCE_SCENE)
+    cap = SimOptions.preset("default", seed=EVIDENCE_SEED).true_capture_settings().with_changes(
+        source=f"sim:{asm};preset=default;seed={EVIDENCE_SEED}")
+    with register.settings("f1") as h:
+        h.write(cap)
+    alone = {}
+    for free_space in (True, False):
+        run_tool("str", "--clear", "s2", check=True)
+        args = () if free_space else ("--no-free-space",)
+        out = run_tool("scan", "--live", "--count", 6, *args, timeout=WAIT)
+        assert out.returncode == 0, out.stderr
+        assert "1 updates" in out.stderr and "Traceback" not in out.stderr, out.stderr
+        bins = parse_bins(register.settings("o1").read_annex())
+        assert bins and s2_of(register), out.stderr                   # an assembly all the same
+        alone[free_space] = register.string("s2").read() == format_facts(logic.group_jointly(bins)[1])
+    assert alone == {True: False, False: True}
+    assert_consistent(register)
