@@ -59,9 +59,16 @@ def writer(reg, name, kind, count):
 
 
 def write_forever(reg, name):
-    """Rewrite a big cloud again and again until stopped by a signal."""
+    """Rewrite a big cloud again and again until stopped by a signal.
+
+    Ctrl-C raises KeyboardInterrupt here as in a tool started at a terminal, even when the
+    suite runs in the background (a shell's background job inherits SIGINT ignored, and
+    the write's deferral rightly restores that)."""
+    import signal
+
     from duplog.register import Register
     import numpy as np
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     h = Register.attach(reg).cloud(name)
     xyz = np.zeros((400000, 3), np.float32)
     rgb = np.zeros((400000, 3), np.uint8)

@@ -195,3 +195,36 @@ def test_a_writer_stopped_by_a_signal_leaves_no_torn_structure(register, sig):
         assert not h.is_torn()
         xyz, rgb = h.read()
         assert len(xyz) == 400000 and (xyz == xyz[0, 0]).all() and (rgb == int(xyz[0, 0]) % 256).all()
+
+
+@pytest.mark.parametrize("disposition", ["default", "ignored"])
+def test_ctrl_c_during_a_write_comes_after_it_as_it_would_have(register, disposition):
+    """SIGINT sent in the middle of a write: held back until the write is whole, then what the
+    process's disposition says: KeyboardInterrupt, or nothing when SIGINT is ignored (a
+    background job's, inherited; what made the test above time out when the suite ran so)."""
+    from duplog.register.shm import W_VERSION
+    register.create("s1", "string")
+    h = register.string("s1")
+    mid = []
+
+    def fill(mm, cap):
+        mm[:4] = b"HALF"
+        os.kill(os.getpid(), signal.SIGINT)
+        mid.append(h.s.header[W_VERSION])       # odd: the write is under way
+        mm[4:8] = b"DONE"
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler if disposition == "default"
+                           else signal.SIG_IGN)
+    try:
+        interrupted = False
+        try:
+            with h.s.locked():
+                h.s.write(8, fill, 8)
+        except KeyboardInterrupt:
+            interrupted = True
+        after = signal.getsignal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert interrupted == (disposition == "default") and len(mid) == 1 and mid[0] % 2 == 1
+    assert after == (signal.default_int_handler if disposition == "default" else signal.SIG_IGN)
+    assert not h.is_torn() and h.read() == "HALFDONE" and h.version % 2 == 0
