@@ -424,7 +424,7 @@ def pick_colour_into(reg, cloud, octree, code, capture="f1", dry_run=False, forc
 
     Learns the colour's centre and hue spread (vision.colorpick); a pick that
     would be refused (nothing of that colour, several colours, another
-    colour's family) raises VisionError unless ``force``.  value: the Pick.
+    colour's family, hues spread over MAX_SPREAD) raises VisionError unless ``force``.  value: the Pick.
     """
     from collections import Counter
 

@@ -9,8 +9,9 @@
 
 A pick is refused (one line, exit 2, o1 unchanged) when nothing of that
 colour is in view (or only the grid and the table), when blocks of several
-colours are in view, or when the colour in view is not of the colour asked
-for.  Repeat for each colour (r, g, b, y); with o1's chroma rule a pick holds
+colours are in view, when the colour in view is not of the colour asked
+for, or when its hues spread wider than the vision.colorpick MAX_SPREAD
+degrees (mixed colours or light).  Repeat for each colour (r, g, b, y); with o1's chroma rule a pick holds
 under other light too.  Calibrate the camera first (calibrate): only the
 points inside grid G and above the grid surface count.
 """

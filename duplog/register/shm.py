@@ -689,7 +689,9 @@ class Structure:
         try:
             self._write(nbytes, fill, count, count2, keep)
         finally:
-            for sig, handler in saved.items():
+            # SIGINT (first in _DEFERRED) back last: a Ctrl-C from here on raises
+            # KeyboardInterrupt only once every other handler is back.
+            for sig, handler in reversed(list(saved.items())):
                 signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
             for sig in pending:
                 signal.raise_signal(sig)
