@@ -38,8 +38,9 @@ A query is ``(goal, data)``: a 0-ary goal of the KB and data facts
 user wrote is ever parsed by ProbLog (see duplog.logic.queries).  Ground
 programs and answers are kept by query, in memory and in the per-user store
 (duplog.logic.store), together with the KB's static answers: a process whose
-queries have all been asked before never imports ProbLog (one that grounds
-imports its parser, and its engine to prepare the KB).  That is sound
+queries have all been asked before never imports ProbLog, nor does one that
+grounds new queries with the KB's compiled program kept (duplog.logic.grounder:
+ProbLog parses and prepares a KB the store has not seen).  That is sound
 because a ground program depends on the knowledge base's text (the store's
 key) and the query alone; callers make recurring queries equal by giving data
 relative to the query's own origin (the KBs' rule on positions).
@@ -236,8 +237,10 @@ class KnowledgeBase:
     read or parsed.  ``memo``: remember answers and ground programs in the
     process; ``store``: keep ground programs and static answers between
     processes (duplog.logic.store; True: the per-user store, or a directory).
-    ProbLog is imported and the KB prepared on the first query the store
-    cannot answer (at once when the store has never seen this KB load).
+    ProbLog is imported and the KB prepared when something the store does
+    not keep needs it (the KB's compiled program, a static answer, a query
+    the grounder leaves to ProbLog), and at once when the store has never
+    seen this KB load.
     """
 
     def __init__(self, path, domain=DEFAULT_DOMAIN, memo=True, store=True):
