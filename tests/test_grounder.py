@@ -214,16 +214,20 @@ k :- h(X), a(X), c(X).
 m(X, Y) :- d(X, Y), d(Y, X).
 n :- m(X, X), X == 1.
 o :- d(X, Y), X \= Y, f(X) = f(X), c(Y).
+sy :- a(2), \+ dd(Z, Z).
+sz :- a(2), \+ d(Z, Z).
 q :- e(1) ; e(2).
 """
 
 
-@pytest.mark.parametrize("goal", ["k", "n", "o", "f"])
+@pytest.mark.parametrize("goal", ["k", "n", "o", "f", "sy", "sz"])
 def test_the_language_it_covers(tmp_path, goal):
     kb = kb_of(tmp_path, LANGUAGE.replace("q :- e(1) ; e(2).\n", ""))
-    data = [("d", (1, 1)), ("d", (2, 3)), ("d", (3, 2))]
+    data = [("d", (1, 1)), ("d", (2, 3)), ("d", (3, 2)), ("dd", (1, 2)), ("dd", (3, 4))]
     ours, theirs = both(kb, goal, data)
     assert ours is not None
+    if goal in ("sy", "sz"):        # \+ with a repeated variable: no dd(Z, Z), but a d(1, 1)
+        assert (ours.query not in (None, 0)) == (goal == "sy")
     if theirs.query in (None, 0):
         assert ours.query == theirs.query
     else:

@@ -534,17 +534,18 @@ class _Query:
                     env2 = env
                 yield from self._solve(goals, i + 1, env2, lits + (lit,) if lit != 0 else lits)
         elif kind == "not":
-            pattern = []
+            pattern, free = [], False
             for a in g[2]:
                 v = _resolve(a, env)
                 if v.__class__ is _Var:
                     pattern.append(_FREE)
+                    free = True
                 elif not _ground(v):
                     raise Unsupported("a negation with a partly bound compound")
                 else:
                     pattern.append(v)
             table = self.table(g[1], tuple(pattern))
-            if len(set(map(id, g[2]))) < len(g[2]) or any(a.__class__ is _Var for a in g[2]):
+            if free:            # \+ p(X, X): only the answers a variable repeated in it allows
                 table = [(a, lit) for a, lit in table if _unify_all(g[2], a, env)]
             lit = self.formula.disj([lit for _, lit in table])
             if lit == 0:
