@@ -214,13 +214,14 @@ k :- h(X), a(X), c(X).
 m(X, Y) :- d(X, Y), d(Y, X).
 n :- m(X, X), X == 1.
 o :- d(X, Y), X \= Y, f(X) = f(X), c(Y).
+w3 :- f(X) = f(1), a(X), g(Y) = g(2), a(Y).
 sy :- a(2), \+ dd(Z, Z).
 sz :- a(2), \+ d(Z, Z).
 q :- e(1) ; e(2).
 """
 
 
-@pytest.mark.parametrize("goal", ["k", "n", "o", "f", "sy", "sz"])
+@pytest.mark.parametrize("goal", ["k", "n", "o", "f", "sy", "sz", "w3"])
 def test_the_language_it_covers(tmp_path, goal):
     kb = kb_of(tmp_path, LANGUAGE.replace("q :- e(1) ; e(2).\n", ""))
     data = [("d", (1, 1)), ("d", (2, 3)), ("d", (3, 2)), ("dd", (1, 2)), ("dd", (3, 4))]
@@ -244,11 +245,13 @@ def test_what_it_does_not_cover_is_grounded_by_problog(tmp_path):
     assert kb.problog_groundings == 1
     # a builtin it does not know (findall) and a cycle: those queries are ProbLog's
     kb = kb_of(tmp_path, "0.5::a(1). 0.4::a(2).\nr :- findall(X, d(X), L), L = [_|_], a(1).\n"
-                         "0.3::p(1). s(X) :- p(X). s(X) :- t(X). t(X) :- s(X).\nu :- t(1).\n", "kb2.pl")
-    for goal, data in (("r", [("d", (1,))]), ("u", [])):
+                         "0.3::p(1). s(X) :- p(X). s(X) :- t(X). t(X) :- s(X).\nu :- t(1).\n"
+                         "w2 :- X = f(Y), Y = 1, X == f(1), a(Y).\n", "kb2.pl")
+    for goal, data in (("r", [("d", (1,))]), ("u", []), ("w2", [])):
         ours, theirs = both(kb, goal, data)
         assert ours is None and theirs.query not in (None, 0)
         assert kb.explain(goal, data)[0].facts in ((("a", (1,)),), (("p", (1,)),))
+    assert kb.problog_groundings == 3
 
 
 def test_problogs_errors_stay_problogs(tmp_path):

@@ -578,8 +578,15 @@ class _Query:
             else:
                 raise Unsupported("between/3 of a non-integer")
         elif kind == "=":
+            a, b = _resolve(g[1], env), _resolve(g[2], env)
+            if _ground(b):
+                t, v = g[1], b
+            elif _ground(a):
+                t, v = g[2], a
+            else:               # X = f(Y) with both open: variables bound to variables
+                raise Unsupported("= of two terms with unbound variables")
             env2 = env[:]
-            if _unify(g[1], _resolve(g[2], env), env2):
+            if _unify(t, v, env2):
                 yield from self._solve(goals, i + 1, env2, lits)
         elif kind == "\\=":
             a, b = _resolve(g[1], env), _resolve(g[2], env)
@@ -664,7 +671,10 @@ def _ground(v):
 
 
 def _unify(t, v, env):
-    """Unify clause term t with ground value v, binding t's variables in env (in place)."""
+    """Unify clause term t with ground value v, binding t's variables in env (in place).
+
+    (Never a value holding a variable: a variable bound to one would stay
+    unresolved.)"""
     c = t.__class__
     if c is _Var:
         b = env[t.i]
