@@ -254,6 +254,15 @@ def test_what_it_does_not_cover_is_grounded_by_problog(tmp_path):
     assert kb.problog_groundings == 3
 
 
+@pytest.mark.parametrize("goal", ["eq", "neq", "nu"])
+def test_term_comparisons_tell_an_int_from_a_float_inside_a_compound(tmp_path, goal):
+    # f(1) and f(1.0) are different terms, as 1 and 1.0 are
+    kb = kb_of(tmp_path, "0.5::a.\neq :- f(1) == f(1.0), a.\nneq :- f(1) \\== f(1.0), a.\n"
+                         "nu :- f(X) = f(1), f(X) \\= f(1.0), a.\n")
+    ours, theirs = both(kb, goal)
+    assert ours is not None and ours.query == theirs.query
+
+
 def test_problogs_errors_stay_problogs(tmp_path):
     kb = kb_of(tmp_path, "0.5::a(1).\nw :- a(X), Y is X + Z, Y > 0.\n")
     assert both_raises(kb, "w")

@@ -592,13 +592,13 @@ class _Query:
             a, b = _resolve(g[1], env), _resolve(g[2], env)
             if not (_ground(a) and _ground(b)):
                 raise Unsupported("\\= of unbound terms")
-            if a != b or type(a) is not type(b):
+            if not _same(a, b):
                 yield from self._solve(goals, i + 1, env, lits)
         elif kind in ("==", "\\=="):
             a, b = _resolve(g[1], env), _resolve(g[2], env)
             if not (_ground(a) and _ground(b)):
                 raise Unsupported(f"{kind} of unbound terms")
-            if (a == b and type(a) is type(b)) == (kind == "=="):
+            if _same(a, b) == (kind == "=="):
                 yield from self._solve(goals, i + 1, env, lits)
         elif kind == "fail":
             return
