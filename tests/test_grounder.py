@@ -263,6 +263,14 @@ def test_term_comparisons_tell_an_int_from_a_float_inside_a_compound(tmp_path, g
     assert ours is not None and ours.query == theirs.query
 
 
+def test_between_takes_integers_not_expressions(tmp_path):
+    # ProbLog's between/3 does not evaluate its bounds: between(1, 1+2, X) is its type error
+    kb = kb_of(tmp_path, "0.5::a(1). 0.5::a(3).\nw :- between(1, 1+2, X), a(X).\n")
+    assert both_raises(kb, "w")
+    with pytest.raises(KnowledgeBaseError, match="cannot answer w"):
+        kb.explain("w", [])
+
+
 def test_problogs_errors_stay_problogs(tmp_path):
     kb = kb_of(tmp_path, "0.5::a(1).\nw :- a(X), Y is X + Z, Y > 0.\n")
     assert both_raises(kb, "w")

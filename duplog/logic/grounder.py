@@ -563,8 +563,8 @@ class _Query:
             if _unify(g[1], v, env2):
                 yield from self._solve(goals, i + 1, env2, lits)
         elif kind == "between":
-            lo, hi = self._value(g[1], env), self._value(g[2], env)
-            if not isinstance(lo, int) or not isinstance(hi, int):
+            lo, hi = _resolve(g[1], env), _resolve(g[2], env)     # integers, not evaluated
+            if lo.__class__ is not int or hi.__class__ is not int:
                 raise Unsupported("between/3 of non-integers")
             x = _resolve(g[3], env)
             if x.__class__ is _Var:
