@@ -271,6 +271,16 @@ def test_between_takes_integers_not_expressions(tmp_path):
         kb.explain("w", [])
 
 
+@pytest.mark.parametrize("goal", ["nb", "nf", "nr"])
+def test_not_is_negation(tmp_path, goal):
+    # ProbLog reads a body's not(G) as \+ G, not as a call to a predicate not/1
+    kb = kb_of(tmp_path, "0.5::a(1). 0.4::b(2). 0.3::b(3).\nnb :- not(b(2)), a(1).\nnf :- not(b(_)), a(1).\n"
+                         "nr :- a(X), not(b(X)).\n")
+    ours, theirs = both(kb, goal)
+    assert ours is not None and theirs.query not in (None, 0)
+    assert_same_function(ours, theirs, random.Random(1))
+
+
 def test_problogs_errors_stay_problogs(tmp_path):
     kb = kb_of(tmp_path, "0.5::a(1).\nw :- a(X), Y is X + Z, Y > 0.\n")
     assert both_raises(kb, "w")

@@ -229,8 +229,9 @@ class Program:
                 continue
             if isinstance(g, Or) or isinstance(g, Var):
                 raise Unsupported("a body has a disjunction (;) or a variable as a goal")
-            if isinstance(g, Not):
-                inner = g.child
+            not1 = not isinstance(g, (Not, Var)) and g.functor == "not" and len(g.args) == 1
+            if isinstance(g, Not) or not1:         # ProbLog reads not(G) as \+ G
+                inner = g.args[0] if not1 else g.child
                 if isinstance(inner, (And, Or, Not, Var)) or inner.probability is not None:
                     raise Unsupported("it negates a conjunction or disjunction")
                 sig = (inner.functor, len(inner.args))
