@@ -15,7 +15,7 @@ same Boolean function of the same probabilistic facts, which is all that
 problog_max reads (tests/test_grounder.py checks it against ProbLog's own
 ground programs).
 
-What it covers: facts and clauses with conjunctions, ``\\+``, probabilistic
+What it covers: facts and clauses with conjunctions, ``\\+`` (or ``not/1``), probabilistic
 facts and clauses, ``is/2`` with ProbLog's own arithmetic functions,
 ``< > =< >= =:= =\\=``, ``= \\= == \\==``, ``between/3``, ``true``, ``fail``;
 calls to predicates with no clauses fail (ProbLog's UNKNOWN_FAIL).  Anything
