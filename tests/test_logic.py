@@ -13,7 +13,7 @@ import pytest
 from duplog.assembly import violations
 from duplog.sim.demo import demo_blocks
 from duplog.logic import assembly_grouping, block_grouping, group_assembly, group_blocks, knowledge_base
-from duplog.logic.engine import KB_DIR
+from duplog.logic.engine import KB_DIR, KnowledgeBase
 from duplog.representation import Bin, Block, Evidence, occupied_bins, parse_blocks
 
 OPEN_DOMAIN = os.path.join(KB_DIR, "domain_open.pl")
@@ -410,3 +410,13 @@ def test_lifting_sr1_is_a_change_of_facts(tmp_path):
     got = group_assembly(pairs, kb=knowledge_base("assembly_grouping.pl", domain=str(lifted)))
     # Without the fixed set every pair is kept; two d22 beat a 2x4 by the probabilities.
     assert srt(got) == srt(pairs)
+
+
+def test_a_query_with_only_certain_or_impossible_facts_is_explained(tmp_path):
+    """Probabilities of 1 and 0 leave the solver nothing to weigh: still an answer, not a crash."""
+    path = tmp_path / "certain.pl"
+    path.write_text("1::h.\nq :- h.\n0.0::g.\nr :- \\+ g.\ns :- g.\n")
+    kb = KnowledgeBase(str(path), domain=None, store=False)
+    assert [e.probability for e in kb.explain("q", [], k=3)] == [1.0]
+    assert [e.probability for e in kb.explain("r", [], k=3)] == [1.0]
+    assert kb.explain("s", []) == []

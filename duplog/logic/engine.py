@@ -719,8 +719,22 @@ def _encode(ntype, children, v, var, hard):
         hard.append([-v] + kids)
 
 
-def _solve(hard, soft, facts, top, k):
+def _optimum(wcnf):
+    """A model of least weight of a weighted CNF (RC2, stratified), or None if its hard part has none."""
     from pysat.examples.rc2 import RC2Stratified
+    with RC2Stratified(wcnf, solver="g3") as rc2:
+        return rc2.compute()
+
+
+def _model(clauses):
+    """A model of clauses with nothing to weigh (every fact's probability 0 or 1: RC2 needs a
+    soft clause), or None."""
+    from pysat.solvers import Solver
+    with Solver(name="g3", bootstrap_with=clauses) as s:
+        return s.get_model() if s.solve() else None
+
+
+def _solve(hard, soft, facts, top, k):
     from pysat.formula import WCNF
 
     out = []
@@ -735,8 +749,7 @@ def _solve(hard, soft, facts, top, k):
             wcnf.append([-v], weight=w)
         if wcnf.nv < top:
             wcnf.nv = top
-        with RC2Stratified(wcnf, solver="g3") as rc2:
-            model = rc2.compute()
+        model = _optimum(wcnf) if soft else _model(hard + blocked)
         if model is None:
             break
         true = [v for v in model if v > 0 and v in facts]

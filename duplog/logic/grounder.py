@@ -20,8 +20,8 @@ facts and clauses, ``is/2`` with ProbLog's own arithmetic functions,
 ``< > =< >= =:= =\\=``, ``= \\= == \\==``, ``between/3``, ``true``, ``fail``;
 calls to predicates with no clauses fail (ProbLog's UNKNOWN_FAIL).  Anything
 else raises :class:`Unsupported` (when compiling or grounding), and the
-caller grounds that query with ProbLog: disjunctions in bodies, cuts,
-findall and the other builtins, ProbLog's library predicates, directives,
+caller grounds that query with ProbLog: disjunctions in bodies, findall
+and the other builtins (ProbLog has no cut: ``!`` fails in both), ProbLog's library predicates, directives,
 annotated disjunctions, strings, a call that recurs into itself (ProbLog
 breaks such cycles), an arithmetic or instantiation error (ProbLog reports
 it), an answer that is not ground.
