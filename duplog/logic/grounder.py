@@ -515,17 +515,7 @@ class _Query:
         g = goals[i]
         kind = g[0]
         if kind == "call":
-            pattern, free = [], None
-            for a in g[2]:
-                v = _resolve(a, env)
-                if v.__class__ is _Var:
-                    pattern.append(_FREE)
-                    free = True
-                elif not _ground(v):
-                    raise Unsupported("a call with a partly bound compound")
-                else:
-                    pattern.append(v)
-            pattern = tuple(pattern)
+            pattern, free = _pattern(g[2], env)
             for args, lit in self.table(g[1], pattern):
                 if free:
                     env2 = env[:]
@@ -535,17 +525,8 @@ class _Query:
                     env2 = env
                 yield from self._solve(goals, i + 1, env2, lits + (lit,) if lit != 0 else lits)
         elif kind == "not":
-            pattern, free = [], False
-            for a in g[2]:
-                v = _resolve(a, env)
-                if v.__class__ is _Var:
-                    pattern.append(_FREE)
-                    free = True
-                elif not _ground(v):
-                    raise Unsupported("a negation with a partly bound compound")
-                else:
-                    pattern.append(v)
-            table = self.table(g[1], tuple(pattern))
+            pattern, free = _pattern(g[2], env)
+            table = self.table(g[1], pattern)
             if free:            # \+ p(X, X): only the answers a variable repeated in it allows
                 table = [(a, lit) for a, lit in table if _unify_all(g[2], a, env)]
             lit = self.formula.disj([lit for _, lit in table])
@@ -649,6 +630,21 @@ def _dec(v):
     if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
         return v
     raise ValueError(v)
+
+
+def _pattern(args, env):
+    """A call's pattern (its arguments' values, _FREE where unbound) and whether any is free."""
+    pattern, free = [], False
+    for a in args:
+        v = _resolve(a, env)
+        if v.__class__ is _Var:
+            pattern.append(_FREE)
+            free = True
+        elif not _ground(v):
+            raise Unsupported("a call with a partly bound compound")
+        else:
+            pattern.append(v)
+    return tuple(pattern), free
 
 
 def _resolve(t, env):
