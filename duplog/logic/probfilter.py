@@ -98,5 +98,5 @@ def answer(kb_path, queries, domain=None, explain=0, notes=None):
                          f"assembly can hold them): " + " ".join(f"d22({x},{z},{y},{c})." for x, z, y, c in left))
     if kb.uncovered and kb.problog_groundings and notes is not None:
         notes.append(f"{kb.problog_groundings} of {kb.groundings} queries grounded by "
-                     f"ProbLog's grounder, about 14x slower, because {kb.uncovered} (README: The grounder)")
+                     f"ProbLog's grounder, which is slower, because {kb.uncovered} (README: The grounder)")
     return ("\n".join(lines) + "\n" if lines else "") + format_facts(result)
