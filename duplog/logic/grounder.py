@@ -129,7 +129,7 @@ class Program:
             for c in clauses:
                 for goal in c.body:
                     sig = goal[1] if goal[0] in ("call", "not") else None
-                    if sig is not None and sig not in self.clauses and sig not in self.facts:
+                    if sig is not None and not self.defines(sig):
                         if defined is not None and defined(*sig):
                             raise Unsupported(f"it calls the library predicate {sig[0]}/{sig[1]}")
                         self.unknown.add(sig)
@@ -279,7 +279,7 @@ class Program:
         out = self._pure.get(key)
         if out is None:
             self._pure[key] = False             # while looking (recursion): not pure
-            out = sig not in data_sigs and (sig in self.clauses or sig in self.facts)
+            out = sig not in data_sigs and self.defines(sig)
             for c in self.clauses.get(sig, ()) if out else ():
                 for goal in c.body:
                     if goal[0] in ("call", "not") and not self.pure(goal[1], data_sigs):
@@ -293,14 +293,8 @@ class Program:
     def rows(self, functor, args):
         """The answers (arg tuples) of a deterministic predicate given no data; ``args``: values, None
         where free.  Unsupported if an answer rests on a probabilistic fact."""
-        q = _Query(self, ())
         pattern = tuple(_FREE if a is None else a for a in args)
-        try:
-            table = q.table((functor, len(args)), pattern)
-        except RecursionError:
-            raise Unsupported("recursion too deep") from None
-        except (TypeError, ValueError, ArithmeticError, OverflowError):
-            raise Unsupported("a query raises an error") from None
+        table = _evaluated(lambda: _Query(self, ()).table((functor, len(args)), pattern))
         if any(lit != 0 for _, lit in table):
             raise Unsupported("a probabilistic predicate")
         return [a for a, _ in table]
@@ -308,13 +302,19 @@ class Program:
     def ground(self, goal, data):
         """The Ground of 0-ary ``goal`` given data facts [(functor, args)]; Unsupported if outside."""
         q = _Query(self, data)
-        try:
-            lit = q.answer((goal, 0), ())
-        except RecursionError:
-            raise Unsupported("recursion too deep") from None
-        except (TypeError, ValueError, ArithmeticError, OverflowError):
-            raise Unsupported("a query raises an error") from None
+        lit = _evaluated(lambda: q.answer((goal, 0), ()))
         return q.formula.ground(lit)
+
+
+def _evaluated(evaluate):
+    """evaluate(), with Python's errors of evaluating a program (too deep a recursion, arithmetic
+    and type errors, which ProbLog reports in its terms) as Unsupported."""
+    try:
+        return evaluate()
+    except RecursionError:
+        raise Unsupported("recursion too deep") from None
+    except (TypeError, ValueError, ArithmeticError, OverflowError):
+        raise Unsupported("a query raises an error") from None
 
 
 def _is_number(t):
